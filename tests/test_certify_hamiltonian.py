@@ -1,4 +1,4 @@
-"""lmispr.hamiltonian: the exact reduction, the Hamiltonian test and the Riccati certificate."""
+"""lmispr.certify.exact, .reduction and .riccati: the exact reduction, the Hamiltonian test and the Riccati certificate."""
 
 from __future__ import annotations
 
@@ -6,10 +6,14 @@ import control
 import numpy as np
 import pytest
 
-from lmispr.hamiltonian import (DEFAULTS, hamiltonian_matrix, necessary_conditions, pr_riccati, pr_test,
-                                spr_reduction, spr_riccati, spr_test, sweep_grid, sweep_test)
-from lmispr.kyp import check_kyp_certificate, feedthrough_split, kyp_matrix
-from lmispr.systems import FrequencyEvaluator
+from lmispr.certify.analysis import DEFAULTS
+from lmispr.certify.check import check_kyp_certificate
+from lmispr.certify.conditions import necessary_conditions
+from lmispr.certify.exact import hamiltonian_matrix, pr_test, spr_test
+from lmispr.certify.frequency import FrequencyEvaluator
+from lmispr.certify.reduction import feedthrough_split, kyp_matrix, spr_reduction
+from lmispr.certify.riccati import pr_riccati, spr_riccati
+from lmispr.certify.sweep import sweep_grid, sweep_test
 
 from test_certify_corpus import numpy_kyp_check, resonance_violation, spr_by_construction, third_order_tf
 

@@ -1,4 +1,4 @@
-"""lmispr.kyp: the numpy check, the cvxpy constraints (reused by convex design), the LMI solve."""
+"""lmispr.certify.check and lmispr.certify.lmi: the numpy check, the cvxpy constraints (reused by convex design), the LMI solve."""
 
 from __future__ import annotations
 
@@ -6,9 +6,10 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from lmispr.kyp import (DEFAULT_SOLVERS, check_kyp_certificate, check_solver, feedthrough_split, kyp_matrix,
-                        pr_kyp_constraints, sdp_solvers, solve_kyp_lmi, spr_kyp_constraints,
-                        symmetric_correction)
+from lmispr.certify.check import check_kyp_certificate
+from lmispr.certify.lmi import (DEFAULT_SOLVERS, check_solver, pr_kyp_constraints, sdp_solvers, solve_kyp_lmi,
+                                spr_kyp_constraints)
+from lmispr.certify.reduction import feedthrough_split, kyp_matrix, symmetric_correction
 
 from test_certify_corpus import numpy_kyp_check, spr_by_construction
 
@@ -173,7 +174,7 @@ def test_solver_checks():
 def test_exact_rational_definiteness():
     from fractions import Fraction
 
-    from lmispr.kyp import _exact_positive_definite
+    from lmispr.certify.check import _exact_positive_definite
 
     n = 12
     hilbert = [[Fraction(1, i + j + 1) for j in range(n)] for i in range(n)]

@@ -87,7 +87,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..h2 import h2_norm, h2_norm_and_gradient
-from ..kyp import check_kyp_certificate, check_solver, pr_kyp_constraints, spr_kyp_constraints
+from ..certify.check import check_kyp_certificate
+from ..certify.lmi import check_solver, pr_kyp_constraints, spr_kyp_constraints
 from ..parameterizations.ritz import ritz_realization
 from ..plant import GeneralizedPlant, as_kp
 from ..systems import StateSpaceData, as_controller

@@ -33,7 +33,7 @@ Numerics: the flexible plants are badly scaled (modal stiffnesses of order
 ``1e4`` next to unit entries), which costs the Riccati and Lyapunov solves
 several digits. The computation therefore runs in the plant's balanced
 coordinates ``x = T x_b`` (``T`` a diagonal of powers of two from
-:func:`lmispr.systems.balance_realization`), where ``Q_b = T Q T`` and
+:func:`lmispr.certify.realization.balance_realization`), where ``Q_b = T Q T`` and
 ``Qc_b = T Qc T`` are still diagonal. The returned controller is
 ``(T^-1 Ac T, T^-1 Bc, Cc T)``, the same transfer function as the formulas
 above in the plant's own coordinates, and its KYP matrix is ``T Pc T``.
@@ -50,7 +50,7 @@ import scipy.linalg as sla
 from scipy.linalg import lapack
 
 from ..plant import GeneralizedPlant
-from ..systems import balance_realization
+from ..certify.realization import balance_realization
 from ._base import (
     LOG_BOUND,
     ControllerJacobian,

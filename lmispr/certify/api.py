@@ -6,7 +6,7 @@
 
 * ``CERTIFIED``: a KYP matrix ``P`` for the realization passed in is
   attached, and it passed the independent numpy check
-  (:meth:`Certificate.verify`, :func:`lmispr.kyp.check_kyp_certificate`).
+  (:meth:`Certificate.verify`, :func:`lmispr.certify.check.check_kyp_certificate`).
   No CERTIFIED verdict is issued without such a ``P``.
 * ``REFUTED``: ``evidence`` holds a witness that :meth:`Certificate.verify`
   re-checks: an eigenvalue of ``A`` that is not in the open left half-plane
@@ -21,7 +21,7 @@
 ``G`` is SPR when ``A`` is Hurwitz, ``G(jw) + G(jw)^H > 0`` for all real
 ``w`` including ``w = 0``, and, for singular ``D + D'`` (in particular
 ``D = 0``), the limit conditions hold: ``CB = (CB)' > 0`` and
-``-(CAB + (CAB)') > 0`` for ``D = 0`` (see :mod:`lmispr.hamiltonian` for
+``-(CAB + (CAB)') > 0`` for ``D = 0`` (see :mod:`lmispr.certify.reduction` for
 the general feedthrough). Consequently a weak SPR system (the limit
 ``w^2 (G + G^H)`` singular) and a system with a zero on the imaginary axis
 are REFUTED by :func:`certify_spr` (and certified by :func:`certify_pr`).
@@ -31,7 +31,7 @@ unstable or marginally stable mode is always REFUTED, even when the transfer
 matrix is SPR. A non-minimal realization whose hidden modes are stable is
 certified directly: a KYP matrix exists for every asymptotically stable
 realization of an SPR transfer matrix (the reduction in
-:mod:`lmispr.hamiltonian` needs no minimality), and ``P`` is always the
+:mod:`lmispr.certify.reduction` needs no minimality), and ``P`` is always the
 KYP matrix of the realization in ``cert.system``; no minimal part is taken.
 
 ``certify_pr`` certifies the existence of ``P > 0`` with the non-strict KYP
@@ -60,7 +60,7 @@ realization balanced and normalised by exact powers of two):
     error of the check, or exactly, in rational arithmetic, for small
     ill-conditioned cases), the residual of ``P B = C'`` on the null space of
     ``D + D'``, and the non-strict slack (see
-    :func:`lmispr.kyp.check_kyp_certificate`).
+    :func:`lmispr.certify.check.check_kyp_certificate`).
 ``lmi_tol`` (0)
     The LMI's margin ``t*`` must exceed it before its ``P`` is checked (the
     check, not ``t*``, decides).
@@ -90,21 +90,21 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import hamiltonian as _ham
-from .kyp import (check_kyp_certificate, check_solver, feedthrough_split, solve_kyp_lmi,
-                  symmetric_correction)
-from .systems import (FrequencyEvaluator, StateSpaceData, as_real_vector, as_real_number, as_statespace_data,
-                      hidden_mode_test, scale_realization)
+from ..systems import StateSpaceData, as_real_number, as_statespace_data
+from .analysis import DEFAULTS as _EXACT_DEFAULTS
+from .analysis import AxisTest, merge_tolerances
+from .check import check_kyp_certificate, check_refutation
+from .conditions import necessary_conditions
+from .lmi import check_solver, solve_kyp_lmi
+from .reduction import feedthrough_split, symmetric_correction
+from .riccati import pr_riccati, spr_riccati
+from .sweep import sweep_test
 
 __all__ = [
     "Verdict",
     "Certificate",
     "certify_spr",
     "certify_pr",
-    "hermitian_part",
-    "spr_margin",
-    "frequency_sweep",
-    "FrequencySweep",
     "SOLVER_STATUS_MAP",
     "map_solver_status",
     "DEFAULT_TOLERANCES",
@@ -158,21 +158,23 @@ def map_solver_status(status: Any) -> Verdict | None:
 
 #: The default tolerances (see the module docstring).
 DEFAULT_TOLERANCES: Mapping[str, float] = {
-    **_ham.DEFAULTS,
+    **_EXACT_DEFAULTS,
     "rtol": 0.0,
     "eq_rtol": 1e-9,
     "pr_rtol": 1e-7,
     "lmi_tol": 0.0,
 }
 
+
 #: The available methods.
 METHODS = ("auto", "hamiltonian", "lmi", "sweep")
 
-_HAM_KEYS = tuple(_ham.DEFAULTS)
+
+_HAM_KEYS = tuple(_EXACT_DEFAULTS)
 
 
 def _merge_tolerances(overrides: Mapping[str, Any]) -> dict[str, float]:
-    return _ham.merge_tolerances(DEFAULT_TOLERANCES, overrides)
+    return merge_tolerances(DEFAULT_TOLERANCES, overrides)
 
 
 def _check_limits(time_limit: Any, lmi_max_states: Any) -> None:
@@ -181,10 +183,6 @@ def _check_limits(time_limit: Any, lmi_max_states: Any) -> None:
     if lmi_max_states is not None:
         as_real_number(lmi_max_states, "lmi_max_states", nonnegative=True, integer=True)
 
-
-# --------------------------------------------------------------------------------------------
-# JSON helpers
-# --------------------------------------------------------------------------------------------
 
 def _to_json(x: Any) -> Any:
     if isinstance(x, Verdict):
@@ -221,10 +219,6 @@ def _from_json(x: Any) -> Any:
     return x
 
 
-# --------------------------------------------------------------------------------------------
-# the certificate
-# --------------------------------------------------------------------------------------------
-
 @dataclass(frozen=True, eq=False)
 class Certificate:
     """The result of :func:`certify_spr` or :func:`certify_pr`.
@@ -244,9 +238,9 @@ class Certificate:
     P : numpy.ndarray or None
         The KYP matrix of ``system`` when CERTIFIED, else None. For
         ``D = 0`` it satisfies ``P > 0``, ``PA + A'P < 0`` and ``PB = C'``;
-        see :mod:`lmispr.kyp` for the general feedthrough.
+        see :mod:`lmispr.certify.reduction` for the general feedthrough.
     margins : dict
-        From :func:`lmispr.kyp.check_kyp_certificate`: ``P_min_eig_rel``
+        From :func:`lmispr.certify.check.check_kyp_certificate`: ``P_min_eig_rel``
         (``lambda_min(P) / ||P||``), ``lyapunov_min_eig_rel``
         (``lambda_min(-(PA + A'P)) / (||P|| ||A||)``), ``PB_residual_rel``
         (``||PB - C'|| / ||C||`` on the null space of ``D + D'``),
@@ -310,7 +304,7 @@ class Certificate:
                pr_rtol: float | None = None) -> bool:
         """Independent numpy re-check of the stored witness.
 
-        CERTIFIED: :func:`lmispr.kyp.check_kyp_certificate` on ``system`` and
+        CERTIFIED: :func:`lmispr.certify.check.check_kyp_certificate` on ``system`` and
         ``P`` (eigenvalues by ``numpy.linalg.eigvalsh``), with the stored
         tolerances unless overridden. REFUTED: the refutation witness is
         recomputed from ``system`` (the eigenvalue, the Hermitian part at
@@ -334,7 +328,8 @@ class Certificate:
                                         feedthrough_tol=self._tol("feedthrough_tol", None))
             return bool(chk.ok)
         if self.verdict is Verdict.REFUTED:
-            return _recheck_refutation(self)
+            return check_refutation(self.system, self.evidence, self.strict,
+                                    {k: self._tol(k, None) for k in _HAM_KEYS})
         return False
 
     def to_dict(self) -> dict[str, Any]:
@@ -388,72 +383,6 @@ class Certificate:
                 f"solver={self.solver.get('name')!r}, seconds={self.seconds:.3g})")
 
 
-def _rho_dense(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: float) -> tuple[float, float]:
-    """``(rho, lambda_min)`` of ``G + G^H`` at ``w`` by a dense solve (independent of the evaluator)."""
-    n = A.shape[0]
-    if n:
-        X = np.linalg.solve(1j * w * np.eye(n) - A, B.astype(complex))
-        G = C @ X + D
-        mag = float(np.linalg.norm(C, 2) * np.linalg.norm(X) + (np.linalg.norm(D, 2) if D.size else 0.0))
-    else:
-        G = D.astype(complex)
-        mag = float(np.linalg.norm(D, 2))
-    H = G + G.conj().T
-    lam = float(np.linalg.eigvalsh(H)[0])
-    den = 2.0 * max(float(np.linalg.norm(G, 2)), _ham._RHO_FLOOR * mag, 1e-300)
-    return lam / den, lam
-
-
-def _recheck_refutation(c: Certificate) -> bool:
-    ev, s = c.evidence, c.system
-    reason = ev.get("reason")
-    tol = c._tol("tol", None)
-    try:
-        if reason in ("not_hurwitz", "unstable", "hidden_marginal_mode"):
-            lam = complex(float(ev["eigenvalue_real"]), float(ev["eigenvalue_imag"]))
-            eig = np.linalg.eigvals(s.A)
-            close = float(np.min(np.abs(eig - lam))) <= 1e-6 * max(1.0, abs(lam), float(np.linalg.norm(s.A, 2)))
-            thr = float(ev["real_part_threshold"])
-            if reason == "not_hurwitz":
-                return bool(close and lam.real >= thr)
-            if reason == "unstable":
-                return bool(close and lam.real > thr)
-            h = hidden_mode_test(s.A, s.B, s.C, lam)
-            return bool(close and abs(lam.real) <= thr and h["controllable"] != h["observable"])
-        if reason == "feedthrough_not_psd":
-            if "channel_scaling" in ev:
-                # the witness is a congruence S (D + D') S with a negative eigenvalue (same inertia)
-                sv = np.asarray(ev["channel_scaling"], dtype=float)
-                Rs = sv[:, None] * (s.D + s.D.T) * sv[None, :]
-                return bool(np.linalg.eigvalsh(0.5 * (Rs + Rs.T))[0] < float(ev["threshold"]))
-            return bool(np.linalg.eigvalsh(s.D + s.D.T)[0] < float(ev["threshold"]))
-        if reason in ("hermitian_part_not_positive_definite", "hermitian_part_negative"):
-            w = float(ev["omega"])
-            if not math.isfinite(w):
-                R = s.D + s.D.T
-                lam = float(np.linalg.eigvalsh(R)[0])
-                nR = float(np.linalg.norm(R, 2))
-                return bool(lam <= tol * nR if c.strict else lam < -tol * max(nR, 1.0))
-            if ev.get("metric") == "reduced":
-                sd, sc = scale_realization(s)
-                red = _ham.spr_reduction(sd.A, sd.B, sd.C, sd.D, int(ev.get("null_dim", 0)))
-                rho, _ = _rho_dense(red.A_r, red.B_r, red.C_r, red.D_r, float(sc.omega_to_scaled(w)))
-            else:
-                rho, _ = _rho_dense(s.A, s.B, s.C, s.D, w)
-            return bool(rho <= tol if c.strict else rho < -tol)
-        if reason in ("cb_not_symmetric", "cb_not_positive_definite", "high_frequency_condition"):
-            tols = {k: c._tol(k, None) for k in _HAM_KEYS}
-            r = _ham.necessary_conditions(s, strict=c.strict, **tols)
-            return bool(r.holds is False and r.reason == reason)
-    except (KeyError, ValueError, TypeError, np.linalg.LinAlgError):
-        return False
-    return False
-
-
-# --------------------------------------------------------------------------------------------
-# the methods
-# --------------------------------------------------------------------------------------------
-
 def _make(verdict: Verdict, strict: bool, method: str, data: StateSpaceData, t0: float, *,
           P: np.ndarray | None = None, margins: Mapping[str, float] | None = None,
           evidence: Mapping[str, Any] | None = None, solver: Mapping[str, Any] | None = None,
@@ -469,7 +398,7 @@ def _check(data: StateSpaceData, P: np.ndarray, strict: bool, null_dim: int, tol
                                  feedthrough_tol=tols["feedthrough_tol"])
 
 
-def _ev_from_test(res: _ham.AxisTest) -> dict[str, Any]:
+def _ev_from_test(res: AxisTest) -> dict[str, Any]:
     ev = dict(res.evidence)
     ev["reason"] = res.reason
     an = res._analysis
@@ -486,7 +415,7 @@ def _lmi(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: 
     Returns ``(verdict, P, margins, evidence, solver_info)``.
     """
     ht = {k: tols[k] for k in _HAM_KEYS}
-    nec = _ham.necessary_conditions(data, strict=strict, **ht)
+    nec = necessary_conditions(data, strict=strict, **ht)
     ev = dict(evidence)
     ev.update(_ev_from_test(nec))
     if nec.holds is False:
@@ -522,7 +451,7 @@ def _lmi(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: 
             return Verdict.CERTIFIED, P, margins, ev, info
         ev["lmi_check_failures"] = list(chk.failures)
     # no certificate: look for a checkable witness with a dense frequency sweep
-    sw = _ham.sweep_test(data, strict=strict, **ht)
+    sw = sweep_test(data, strict=strict, **ht)
     if sw.holds is False:
         wev = _ev_from_test(sw)
         wev["lmi_t"] = res.t
@@ -548,7 +477,7 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
     data = as_statespace_data(sys, "sys", square=True)
     ht = {k: tols[k] for k in _HAM_KEYS}
     if method == "sweep":
-        sw = _ham.sweep_test(data, strict=strict, **ht)
+        sw = sweep_test(data, strict=strict, **ht)
         ev = _ev_from_test(sw)
         verdict = Verdict.REFUTED if sw.holds is False else Verdict.INCONCLUSIVE
         if sw.holds is True:        # a static gain: the necessary conditions decide, but the sweep
@@ -560,7 +489,7 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
         return _make(v, strict, method, data, t0, P=P, margins=mg, evidence=ev, solver=info, tols=tols)
     # "auto" and "hamiltonian": the exact test decides
     ts = time.perf_counter()
-    res, P = (_ham.spr_riccati if strict else _ham.pr_riccati)(data, **ht)
+    res, P = (spr_riccati if strict else pr_riccati)(data, **ht)
     ev = _ev_from_test(res)
     exact = {"holds": res.holds, "reason": res.reason, "seconds": time.perf_counter() - ts}
     if res.holds is False:
@@ -615,11 +544,11 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
         (SISO or MIMO), continuous time.
     method : {"auto", "hamiltonian", "lmi", "sweep"}
         ``"auto"`` (default): the exact imaginary-axis test of
-        :mod:`lmispr.hamiltonian` decides; a KYP matrix is then built from a
+        :mod:`lmispr.certify.exact` decides; a KYP matrix is then built from a
         Riccati equation and checked, falling back to the LMI if that fails.
         ``"hamiltonian"``: the same without the LMI fallback.
         ``"lmi"``: closed-form necessary conditions, then the KYP LMI of
-        :func:`lmispr.kyp.solve_kyp_lmi` (margin maximised), the check, and a
+        :func:`lmispr.certify.lmi.solve_kyp_lmi` (margin maximised), the check, and a
         frequency sweep for evidence when no certificate is found.
         ``"sweep"``: necessary conditions and a frequency sweep; it can only
         refute.
@@ -627,7 +556,7 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
         cvxpy solver(s) for the LMI: default ``("CLARABEL", "SCS")``. Names
         are checked against ``cvxpy.installed_solvers()``.
     solver_options : dict, optional
-        Extra solver keywords (see :func:`lmispr.kyp.solve_kyp_lmi`).
+        Extra solver keywords (see :func:`lmispr.certify.lmi.solve_kyp_lmi`).
     time_limit : float or None
         Seconds per LMI solver (default 600); a time-out is INCONCLUSIVE.
     lmi_max_states : int or None
@@ -692,206 +621,3 @@ def certify_pr(sys: Any, method: str = "auto", *, solver: Any = None,
     'refuted'
     """
     return _certify(sys, False, method, solver, solver_options, time_limit, lmi_max_states, tolerances)
-
-
-# --------------------------------------------------------------------------------------------
-# frequency-domain helpers
-# --------------------------------------------------------------------------------------------
-
-def hermitian_part(sys: Any, w: Any) -> np.ndarray:
-    """``G(j w) + G(j w)^H`` at the frequencies ``w``.
-
-    Returns an array of shape ``(len(w), m, m)``, or ``(m, m)`` for a scalar
-    ``w``. The evaluation uses the balanced realization and the complex
-    Schur form of ``A``.
-
-    Examples
-    --------
-    >>> from lmispr.certify import hermitian_part
-    >>> hermitian_part(([[-1.0]], [[1.0]], [[1.0]]), 1.0)
-    array([[1.+0.j]])
-    """
-    data = as_statespace_data(sys, "sys", square=True)
-    scalar = np.ndim(w) == 0
-    wv = as_real_vector(w, "w")
-    sd, sc = scale_realization(data)
-    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
-    H = ev.hermitian(sc.omega_to_scaled(wv)) / sc.g ** 2
-    _check_no_axis_pole(H, wv)
-    return H[0] if scalar else H
-
-
-def _check_no_axis_pole(values: np.ndarray, w: np.ndarray) -> None:
-    """A non-finite frequency response means ``j w`` is (numerically) a pole of ``G``: say so."""
-    bad = ~np.all(np.isfinite(values.reshape(values.shape[0], -1)), axis=1)
-    if np.any(bad):
-        raise ValueError(f"G(jw) is not finite at w = {float(w[np.argmax(bad)]):g}: "
-                         "G has a pole on the imaginary axis there")
-
-
-@dataclass(frozen=True)
-class FrequencySweep:
-    """The Hermitian part of ``G`` on a frequency grid (see :func:`frequency_sweep`).
-
-    Attributes
-    ----------
-    omega : numpy.ndarray
-        Frequencies (rad per unit time), sorted, including 0.
-    lambda_min : numpy.ndarray
-        ``lambda_min(G(j omega) + G(j omega)^H)``.
-    sigma_max : numpy.ndarray
-        ``sigma_max(G(j omega))``.
-    rho : numpy.ndarray
-        ``lambda_min / (2 sigma_max)`` (``cos(arg g)`` for a scalar ``g``).
-    omega_star, lambda_star, rho_star : float
-        Where ``rho`` is smallest (after refinement), and its values there:
-        the frequency closest to violating positive realness in relative
-        terms.
-    omega_min_lambda, min_lambda : float
-        Where ``lambda_min`` itself is smallest (after refinement), and the
-        value (for a stable ``G``, half of it is the input feedforward
-        passivity index).
-    """
-
-    omega: np.ndarray
-    lambda_min: np.ndarray
-    sigma_max: np.ndarray
-    rho: np.ndarray
-    omega_star: float
-    lambda_star: float
-    rho_star: float
-    omega_min_lambda: float = float("nan")
-    min_lambda: float = float("nan")
-
-
-def frequency_sweep(sys: Any, w: Any = None, *, points_per_decade: int = 40, refine: bool = True) -> FrequencySweep:
-    """The smallest eigenvalue of ``G(jw) + G(jw)^H`` on an adaptive grid.
-
-    The default grid (:func:`lmispr.hamiltonian.sweep_grid`) spans two
-    decades beyond the eigenvalues of ``A`` with ``points_per_decade``
-    points per decade and includes ``w = 0`` and the resonances; with
-    ``refine`` the lowest local minima of ``rho`` are located by bounded
-    Brent iterations and added to the grid. A sweep supplies evidence and
-    plots; it never certifies.
-
-    Examples
-    --------
-    >>> from lmispr.certify import frequency_sweep
-    >>> sw = frequency_sweep(([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[-1.0, 1.0]]))
-    >>> bool(sw.rho_star < 0), round(sw.omega_star, 2)             # (s - 1)/(s^2 + 0.1 s + 1): g(0) = -1
-    (True, 0.0)
-    """
-    from scipy.optimize import minimize_scalar
-
-    data = as_statespace_data(sys, "sys", square=True)
-    if w is None:
-        points_per_decade = int(as_real_number(points_per_decade, "points_per_decade", positive=True, integer=True))
-    sd, sc = scale_realization(data)
-    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
-    if w is None:
-        ws = _ham.sweep_grid(sd.A, points_per_decade)
-    else:
-        wv = as_real_vector(w, "w")
-        if np.any(wv < 0):
-            raise ValueError(f"w must hold nonnegative frequencies, found {float(wv.min()):g}")
-        ws = np.unique(np.asarray(sc.omega_to_scaled(wv)))
-
-    def rho_of(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        lam, gain, mag = ev.lambda_min_and_gain(x)
-        den = 2.0 * np.maximum(np.maximum(gain, _ham._RHO_FLOOR * mag), 1e-300)
-        return lam / den, lam, gain
-
-    rho, lam, gain = rho_of(ws)
-    if not np.all(np.isfinite(lam)):
-        if w is not None:
-            _check_no_axis_pole(lam[:, None], sc.omega_to_original(ws))
-        keep = np.isfinite(lam)          # the default grid hit a pole on the axis: skip that point
-        ws, rho, lam, gain = ws[keep], rho[keep], lam[keep], gain[keep]
-    if refine and ws.size >= 3:
-        extra = []
-        for k_ in (0, 1):              # the minima of rho, then of lambda_min
-            r = np.where(np.isfinite(rho), rho, np.inf) if k_ == 0 else np.where(np.isfinite(lam), lam, np.inf)
-            loc = [j for j in range(1, ws.size - 1) if r[j] <= r[j - 1] and r[j] <= r[j + 1]]
-            loc = sorted(loc, key=lambda j: r[j])[:6 if k_ == 0 else 3]
-            for j in loc:
-                res = minimize_scalar(lambda x: min(float(rho_of(np.array([x]))[k_][0]), 1e3 if k_ == 0 else 1e300),
-                                      bounds=(ws[j - 1], ws[j + 1]), method="bounded",
-                                      options={"xatol": 1e-12 * ws[j + 1]})
-                extra.append(float(res.x))
-        if extra:
-            ex = np.array(extra)
-            r2, l2, g2 = rho_of(ex)
-            ws = np.concatenate([ws, ex])
-            rho, lam, gain = np.concatenate([rho, r2]), np.concatenate([lam, l2]), np.concatenate([gain, g2])
-            o = np.argsort(ws, kind="stable")
-            ws, rho, lam, gain = ws[o], rho[o], lam[o], gain[o]
-    finite = np.isfinite(rho)
-    i = int(np.argmin(np.where(finite, rho, np.inf))) if np.any(finite) else 0
-    j = int(np.argmin(np.where(np.isfinite(lam), lam, np.inf))) if np.any(np.isfinite(lam)) else 0
-    g2 = sc.g ** 2
-    return FrequencySweep(omega=sc.omega_to_original(ws), lambda_min=lam / g2, sigma_max=gain / g2, rho=rho,
-                          omega_star=float(sc.omega_to_original(ws[i])), lambda_star=float(lam[i] / g2),
-                          rho_star=float(rho[i]), omega_min_lambda=float(sc.omega_to_original(ws[j])),
-                          min_lambda=float(lam[j] / g2))
-
-
-def spr_margin(sys: Any, *, rtol: float = 1e-6, **tolerances: float) -> float:
-    """The SPR abscissa: the largest ``eps`` such that ``G(s - eps)`` is positive real.
-
-    ``G`` is SPR exactly when the margin is positive (Tao and Ioannou's
-    definition); ``G(s - eps)`` is then SPR for every ``0 <= eps`` below the
-    margin. A negative value is the smallest shift ``G(s + |eps|)`` that
-    would make ``G`` SPR, and ``-inf`` means that no shift does (for example
-    ``D + D'`` not positive semidefinite, or ``CB`` not symmetric positive
-    definite). For a static gain the margin is ``inf`` if ``D + D' > 0``.
-    Computed by bisection with the exact test (:func:`lmispr.hamiltonian.spr_test`)
-    to ``rtol`` relative to ``||A||``; tolerances as in :func:`certify_spr`.
-
-    Examples
-    --------
-    >>> from lmispr.certify import spr_margin
-    >>> round(spr_margin(([[-2.0]], [[1.0]], [[1.0]])), 4)                       # 1/(s + 2)
-    2.0
-    >>> round(spr_margin(([[-1.0, 0.0], [0.0, -3.0]], [[1.0], [1.0]], [[1.0, 1.0]])), 4)  # limited by the pole
-    1.0
-    """
-    data = as_statespace_data(sys, "sys", square=True)
-    rtol = as_real_number(rtol, "rtol", positive=True)
-    ht = {k: v for k, v in tolerances.items()}
-    for k in ht:
-        if k not in _HAM_KEYS:
-            raise TypeError(f"unknown tolerance {k!r}; expected one of {', '.join(_HAM_KEYS)}")
-    A, B, C, D = data.A, data.B, data.C, data.D
-    n = A.shape[0]
-    if n == 0:
-        return float("inf") if _ham.spr_test(data, **ht).holds else float("-inf")
-    eye = np.eye(n)
-
-    def ok(e: float) -> bool:
-        return _ham.spr_test((A + e * eye, B, C, D), **ht).holds is True
-
-    alpha = float(np.max(np.linalg.eigvals(A).real))
-    sd, sc = scale_realization(data)
-    scale = max(float(np.linalg.norm(sd.A, 1)) * sc.c, 1e-300)
-    hi = -alpha
-    if ok(0.0):
-        lo = 0.0
-    else:
-        step = max(1e-3 * scale, abs(alpha))
-        lo = None
-        e = -step
-        for _ in range(40):
-            if ok(e):
-                lo = e
-                break
-            hi = e
-            e *= 2.0
-        if lo is None:
-            return float("-inf")
-    while hi - lo > rtol * scale:
-        mid = 0.5 * (lo + hi)
-        if ok(mid):
-            lo = mid
-        else:
-            hi = mid
-    return float(lo)

@@ -1,0 +1,461 @@
+"""Independent numpy checks: of a KYP certificate, and of a refutation witness.
+
+The check :func:`check_kyp_certificate` is independent of how ``P`` was
+found. It tests definiteness after a symmetric diagonal (Jacobi) scaling,
+which leaves the signs of the eigenvalues unchanged and makes the margins
+invariant under diagonal state scalings, and it adds to every threshold a
+bound on the rounding error of forming the matrix being tested.
+:func:`check_refutation` recomputes the witness of a refutation from the
+realization.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..systems import StateSpaceData, symmetrize
+from .analysis import _EPS, _RHO_FLOOR
+from .conditions import necessary_conditions
+from .realization import hidden_mode_test, scale_realization
+from .reduction import feedthrough_split, spr_reduction
+
+__all__ = [
+    "KYPCheck",
+    "check_kyp_certificate",
+    "check_refutation",
+]
+
+
+@dataclass(frozen=True)
+class KYPCheck:
+    """The outcome of :func:`check_kyp_certificate`.
+
+    Attributes
+    ----------
+    ok : bool
+        Whether every condition holds.
+    margins : dict
+        The measured margins (see :func:`check_kyp_certificate`).
+    failures : tuple of str
+        A message per failed condition.
+    """
+
+    ok: bool
+    margins: Mapping[str, float]
+    failures: tuple[str, ...] = ()
+
+
+def _norm_bound(M: np.ndarray) -> float:
+    """``sqrt(||M||_1 ||M||_inf)``, an upper bound of ``||M||_2`` that costs ``O(n^2)``."""
+    if M.size == 0:
+        return 0.0
+    aM = np.abs(M)
+    return float(np.sqrt(aM.sum(axis=0).max() * aM.sum(axis=1).max()))
+
+
+def _jacobi_min_eig(M: np.ndarray, Mag: np.ndarray) -> tuple[float, float, float]:
+    """``(lambda_min, norm, floor)`` of ``S M S`` with ``S = diag(M)^-1/2``.
+
+    ``floor`` bounds the rounding error of the scaled matrix given the
+    elementwise magnitude ``Mag`` of the summed terms.
+    """
+    d = np.diag(M).copy()
+    if np.any(d <= 0) or not np.all(np.isfinite(M)):
+        return -np.inf, 1.0, 0.0
+    s = 1.0 / np.sqrt(d)
+    Ms = s[:, None] * M * s[None, :]
+    Mags = s[:, None] * Mag * s[None, :]
+    nrm = max(_norm_bound(Mags), 1e-300)
+    lam = float(np.linalg.eigvalsh(symmetrize(Ms))[0])
+    floor = 4.0 * (M.shape[0] + 2) * _EPS * nrm
+    return lam, nrm, floor
+
+
+def _fractions(M: np.ndarray) -> list[list[Fraction]]:
+    return [[Fraction(float(x)) for x in row] for row in np.asarray(M, dtype=float)]
+
+
+def _exact_matmul(X: list[list[Fraction]], Y: list[list[Fraction]]) -> list[list[Fraction]]:
+    Yt = list(zip(*Y))
+    return [[sum((a * b for a, b in zip(row, col)), Fraction(0)) for col in Yt] for row in X]
+
+
+def _exact_positive_definite(M: list[list[Fraction]]) -> bool:
+    """Sylvester's criterion by symmetric elimination in exact rational arithmetic."""
+    n = len(M)
+    W = [row[:] for row in M]
+    for k in range(n):
+        piv = W[k][k]
+        if piv <= 0:
+            return False
+        rk = W[k]
+        for i in range(k + 1, n):
+            f = W[i][k] / piv
+            if f:
+                ri = W[i]
+                for j in range(k + 1, n):
+                    ri[j] -= f * rk[j]
+    return True
+
+
+def _exact_strict_check(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, P: np.ndarray,
+                        full_null: bool) -> bool:
+    """Exact (rational) check of the strict certificate when D + D' is 0 or definite.
+
+    The floats of the data and of ``P`` are exact rationals, so this decides
+    definiteness without rounding. With ``full_null`` (all of ``D + D'``
+    treated as zero) it checks ``P > 0``, ``-(PA + A'P) > 0`` and
+    ``B'PB > 0`` (the equality ``PB = C'`` is checked to ``eq_rtol`` in
+    floating point by the caller); otherwise ``P > 0`` and ``-M(P) > 0`` for
+    the full KYP matrix.
+    """
+    n, m = A.shape[0], B.shape[1]
+    Pf, Af, Bf = _fractions(P), _fractions(A), _fractions(B)
+    if not _exact_positive_definite(Pf):
+        return False
+    PA = _exact_matmul(Pf, Af)
+    negL = [[-(PA[i][j] + PA[j][i]) for j in range(n)] for i in range(n)]
+    if full_null:
+        if not _exact_positive_definite(negL):
+            return False
+        PB = _exact_matmul(Pf, Bf)
+        Bt = [list(r) for r in zip(*Bf)]
+        return _exact_positive_definite(_exact_matmul(Bt, PB))
+    Cf, Df = _fractions(C), _fractions(D)
+    PB = _exact_matmul(Pf, Bf)
+    E = [[PB[i][j] - Cf[j][i] for j in range(m)] for i in range(n)]
+    R = [[Df[i][j] + Df[j][i] for j in range(m)] for i in range(m)]
+    M = [negL[i] + [-E[i][j] for j in range(m)] for i in range(n)]
+    M += [[-E[j][i] for j in range(n)] + R[i] for i in range(m)]
+    return _exact_positive_definite(M)
+
+
+def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: bool = True,
+                          null_dim: int | None = None, rtol: float = 0.0, eq_rtol: float = 1e-9,
+                          pr_rtol: float = 1e-7, feedthrough_tol: float = 1e-12,
+                          exact_max_size: int = 24) -> KYPCheck:
+    """Independent numpy check of a KYP certificate ``P`` (see the module docstring).
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        The realization.
+    P : array_like
+        The candidate certificate, ``n x n``.
+    strict : bool
+        Check the strict SPR certificate (default) or the non-strict PR one.
+    null_dim : int, optional
+        The dimension of the null space of ``D + D'`` used by the certificate
+        (default: from ``feedthrough_tol``).
+    rtol : float
+        Required relative definiteness margin (default 0), on top of the
+        rounding-error floor: each definiteness test must exceed
+        ``4 (N + 2) eps`` times the norm of the scaled magnitude matrix of the
+        terms summed to form the tested matrix (a bound on the rounding error
+        of forming it and of ``eigvalsh``).
+    eq_rtol : float
+        Allowed relative residual of the equality ``(P B - C') W2 = 0``
+        (default 1e-9), measured after the Jacobi scaling of ``P``. The
+        certificate is then exact for the realization with ``C`` replaced by
+        ``C + (P B - C')' `` on those directions.
+    pr_rtol : float
+        Non-strict only: allowed relative positive eigenvalue of the scaled
+        KYP matrix (default 1e-7).
+    feedthrough_tol : float
+        Relative threshold for the null space of ``D + D'`` when ``null_dim``
+        is not given.
+    exact_max_size : int
+        Strict check only: when a definiteness test meets the ``rtol`` margin
+        but not the rounding floor (an ill-conditioned realization), and
+        ``D + D'`` is zero or definite, definiteness is decided exactly in
+        rational arithmetic if ``n + m <= exact_max_size`` (default 24);
+        ``margins["exact"]`` is then True.
+
+    Returns
+    -------
+    KYPCheck
+        ``margins`` holds ``P_min_eig_rel`` (``lambda_min(P) / ||P||``),
+        ``P_min_eig_scaled``, ``lyapunov_min_eig_rel``
+        (``lambda_min(-(PA + A'P)) / (||P|| ||A||)``, with the bound
+        ``sqrt(||A||_1 ||A||_inf)`` for ``||A||``), ``PB_residual_rel``
+        (``||(PB - C') W2|| / ||C||``), ``PB_residual_scaled``,
+        ``kyp_min_eig_scaled`` (strict; the decisive margin: the smallest
+        eigenvalue of the Jacobi-scaled negative KYP matrix, relative to the
+        same bound on the norm of its scaled magnitude matrix) or
+        ``kyp_max_eig_scaled`` (non-strict), and, when ``D != 0``,
+        ``kyp_block_min_eig_rel`` (``lambda_min(-M(P)) / ||M(P)||``, which is
+        positive only when ``D + D' > 0``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> chk = check_kyp_certificate([[-1.0]], [[1.0]], [[2.0]], [[0.0]], [[2.0]])
+    >>> chk.ok, round(chk.margins["kyp_min_eig_scaled"], 6)
+    (True, 1.0)
+    >>> check_kyp_certificate([[-1.0]], [[1.0]], [[2.0]], [[0.0]], [[1.0]]).ok
+    False
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    C = np.asarray(C, dtype=float)
+    D = np.asarray(D, dtype=float)
+    n, m = A.shape[0], B.shape[1]
+    t = _Tally()
+    split = feedthrough_split(D, null_dim, tol=feedthrough_tol)
+    k = split.null_dim
+    _check_feedthrough(t, D, split, strict, rtol, pr_rtol, static=(n == 0))
+    if n == 0:
+        return t.result()
+    Pm = np.asarray(P, dtype=float) if P is not None else None
+    if Pm is None or Pm.shape != (n, n) or not np.all(np.isfinite(Pm)):
+        return KYPCheck(False, t.margins, (f"P must be a finite {n} x {n} matrix",))
+    if np.linalg.norm(Pm - Pm.T) > 1e-10 * max(float(np.linalg.norm(Pm)), 1e-300):
+        t.fails.append("P is not symmetric")
+    Ps = symmetrize(Pm)
+    nP = _check_P_definite(t, Ps, rtol)
+    blocks = _KYPBlocks.build(A, B, C, D, Ps, split)
+    t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
+    if k:
+        _check_equality(t, blocks, C, split.W2, eq_rtol)
+    else:
+        t.margins["PB_residual_rel"] = float(np.linalg.norm(blocks.E, 2) / max(blocks.nC, 1e-300))
+    if strict:
+        _check_strict_kyp(t, blocks, B, split, rtol)
+    else:
+        _check_nonstrict_kyp(t, blocks, B, split, pr_rtol)
+    if np.any(D != 0):
+        t.margins["kyp_block_min_eig_rel"] = blocks.full_block_margin(B, C, D)
+    if (strict and t.fails and len(t.fails) == len(t.floor_only) and n + m <= exact_max_size
+            and k in (0, m) and np.array_equal(Pm, Pm.T)):
+        ok = _exact_strict_check(A, B, C, D, Pm, full_null=(k == m))
+        t.margins["exact"] = bool(ok)
+        if ok:
+            t.fails = []
+        else:
+            t.fails.append("the exact rational check failed")
+    return t.result()
+
+
+@dataclass
+class _Tally:
+    """The failures and margins collected by the steps of :func:`check_kyp_certificate`."""
+
+    fails: list[str] = field(default_factory=list)
+    margins: dict[str, float] = field(default_factory=dict)
+    floor_only: list[str] = field(default_factory=list)    # failed only by the rounding floor
+
+    def definite(self, lam: float, nrm: float, floor: float, rtol: float, msg: str) -> None:
+        """Require ``lam > max(rtol * nrm, floor)``; else record ``msg``."""
+        if not lam > max(rtol * nrm, floor):
+            self.fails.append(msg)
+            if lam > rtol * nrm:
+                self.floor_only.append(msg)
+
+    def result(self) -> KYPCheck:
+        return KYPCheck(not self.fails, self.margins, tuple(self.fails))
+
+
+def _check_feedthrough(t: _Tally, D: np.ndarray, split: Any, strict: bool, rtol: float, pr_rtol: float,
+                       static: bool) -> None:
+    """``D + D' >= 0`` on the directions treated as its null space; for a static gain, all of it."""
+    m = D.shape[0]
+    lamR, k = split.eigenvalues, split.null_dim
+    nR = float(np.linalg.norm(D + D.T, 2)) if m else 0.0
+    rnd_R = 8.0 * (m + 1) * _EPS * max(nR, 1e-300)
+    if k:
+        low = float(lamR[0])
+        lim = rnd_R if strict else pr_rtol * max(nR, 1.0)
+        if low < -lim:
+            t.fails.append(f"D + D' has eigenvalue {low:.3g} < 0 on the directions treated as its null space")
+    if not static:
+        return
+    if strict:
+        if k:
+            t.fails.append("a static gain needs D + D' > 0, found a null space")
+        elif m and lamR[0] <= max(rtol * nR, rnd_R):
+            t.fails.append(f"D + D' is not positive definite (lambda_min = {lamR[0]:.3g})")
+    elif m and lamR[0] < -pr_rtol * max(nR, 1.0):
+        t.fails.append(f"D + D' is not positive semidefinite (lambda_min = {lamR[0]:.3g})")
+    t.margins["feedthrough_min_eig_rel"] = float(lamR[0] / max(nR, 1e-300)) if m else 0.0
+
+
+def _check_P_definite(t: _Tally, Ps: np.ndarray, rtol: float) -> float:
+    """``P > 0`` after the Jacobi scaling, beyond the rounding floor; returns ``||P||``."""
+    lamP, nPh, floorP = _jacobi_min_eig(Ps, np.abs(Ps))
+    eP = np.linalg.eigvalsh(Ps)
+    nP = float(np.max(np.abs(eP)))
+    t.margins["P_min_eig_rel"] = float(eP[0] / max(nP, 1e-300))
+    t.margins["P_min_eig_scaled"] = float(lamP / nPh)
+    t.definite(lamP, nPh, floorP, rtol, f"P is not positive definite (scaled lambda_min = {lamP:.3g})")
+    return nP
+
+
+@dataclass
+class _KYPBlocks:
+    """The blocks of the KYP matrix at ``P`` and the magnitudes of their summed terms."""
+
+    Ps: np.ndarray
+    L: np.ndarray           # PA + A'P
+    magL: np.ndarray
+    E: np.ndarray           # PB - C'
+    sP: np.ndarray          # diag(P)^-1/2
+    nC: float
+    Mc: np.ndarray          # the compressed KYP matrix
+    Mag: np.ndarray
+
+    @classmethod
+    def build(cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, Ps: np.ndarray,
+              split: Any) -> "_KYPBlocks":
+        n = A.shape[0]
+        absP, absA = np.abs(Ps), np.abs(A)
+        dP = np.diag(Ps)
+        sP = 1.0 / np.sqrt(dP) if np.all(dP > 0) else np.ones(n)
+        L = symmetrize(Ps @ A + A.T @ Ps)
+        magL = absP @ absA + absA.T @ absP
+        E = Ps @ B - C.T
+        W1 = split.W1
+        E1 = E @ W1
+        L1 = symmetrize(W1.T @ (D + D.T) @ W1)
+        Mc = np.block([[L, E1], [E1.T, -L1]])
+        magE1 = absP @ np.abs(B @ W1) + np.abs(C.T @ W1)
+        Mag = np.block([[magL, magE1], [magE1.T, np.abs(L1)]])
+        return cls(Ps, L, magL, E, sP, float(np.linalg.norm(C, 2)), Mc, Mag)
+
+    def lyapunov_margin(self, A: np.ndarray, nP: float) -> float:
+        """``lambda_min(-(PA + A'P)) / (||P|| ||A||)``."""
+        return float(np.linalg.eigvalsh(-self.L)[0]) / max(nP * _norm_bound(A), 1e-300)
+
+    def full_block_margin(self, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> float:
+        """``lambda_min(-M(P))`` of the full KYP matrix, relative to its magnitude bound."""
+        R = D + D.T
+        Mfull = np.block([[self.L, self.E], [self.E.T, -R]])
+        magE = np.abs(self.Ps) @ np.abs(B) + np.abs(C.T)
+        magF = np.block([[self.magL, magE], [magE.T, np.abs(R)]])
+        return float(np.linalg.eigvalsh(-Mfull)[0] / max(_norm_bound(magF), 1e-300))
+
+
+def _check_equality(t: _Tally, b: _KYPBlocks, C: np.ndarray, W2: np.ndarray, eq_rtol: float) -> None:
+    """``(P B - C') W2 = 0``, measured after the Jacobi scaling of ``P``."""
+    E2 = b.E @ W2
+    C2t = C.T @ W2
+    t.margins["PB_residual_rel"] = float(np.linalg.norm(E2, 2) / max(b.nC, 1e-300))
+    den = float(np.linalg.norm(b.sP[:, None] * C2t, 2))
+    res = float(np.linalg.norm(b.sP[:, None] * E2, 2)) / max(den, 1e-300)
+    t.margins["PB_residual_scaled"] = res
+    if not res <= eq_rtol:
+        t.fails.append(f"(PB - C') W2 = 0 fails: scaled relative residual {res:.3g} > {eq_rtol:g}")
+
+
+def _check_strict_kyp(t: _Tally, b: _KYPBlocks, B: np.ndarray, split: Any, rtol: float) -> None:
+    """The compressed KYP matrix negative definite, and ``B W2`` of full column rank."""
+    lamM, nMh, floorM = _jacobi_min_eig(-b.Mc, b.Mag)
+    t.margins["kyp_min_eig_scaled"] = float(lamM / nMh)
+    t.definite(lamM, nMh, floorM, rtol, f"the compressed KYP matrix is not negative definite (scaled lambda_min "
+                                        f"of its negative = {lamM:.3g}, floor {max(rtol * nMh, floorM):.3g})")
+    if split.null_dim:
+        B2 = B @ split.W2
+        S2 = symmetrize(B2.T @ b.Ps @ B2)
+        lamB, nBh, floorB = _jacobi_min_eig(S2, np.abs(B2).T @ np.abs(b.Ps) @ np.abs(B2))
+        t.margins["null_input_rank_margin"] = float(lamB / nBh)
+        t.definite(lamB, nBh, floorB, rtol, "B W2 does not have full column rank (B2' P B2 is singular)")
+
+
+def _check_nonstrict_kyp(t: _Tally, b: _KYPBlocks, B: np.ndarray, split: Any, pr_rtol: float) -> None:
+    """The compressed KYP matrix negative semidefinite up to ``pr_rtol``.
+
+    The states are scaled by ``diag(P)^-1/2`` (``P > 0`` was checked) and the
+    inputs by their own magnitude; a positive slack is measured relative to
+    the scaled magnitudes.
+    """
+    n, W1 = b.Ps.shape[0], split.W1
+    du = np.diag(b.Mag)[n:] + np.diag(np.abs(W1.T @ B.T @ b.Ps @ B @ W1)) if W1.shape[1] else np.zeros(0)
+    du = np.where(du > 0, du, 1.0)
+    s = np.concatenate([b.sP, 1.0 / np.sqrt(du)])
+    Ms = s[:, None] * b.Mc * s[None, :]
+    nMs = max(_norm_bound(s[:, None] * b.Mag * s[None, :]), 1e-300)
+    lmax = float(np.linalg.eigvalsh(symmetrize(Ms))[-1])
+    t.margins["kyp_max_eig_scaled"] = lmax / nMs
+    if not lmax <= pr_rtol * nMs:
+        t.fails.append(f"the compressed KYP matrix is not negative semidefinite (scaled lambda_max "
+                       f"{lmax / nMs:.3g} > {pr_rtol:g})")
+
+
+def _rho_dense(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: float) -> tuple[float, float]:
+    """``(rho, lambda_min)`` of ``G + G^H`` at ``w`` by a dense solve (independent of the evaluator)."""
+    n = A.shape[0]
+    if n:
+        X = np.linalg.solve(1j * w * np.eye(n) - A, B.astype(complex))
+        G = C @ X + D
+        mag = float(np.linalg.norm(C, 2) * np.linalg.norm(X) + (np.linalg.norm(D, 2) if D.size else 0.0))
+    else:
+        G = D.astype(complex)
+        mag = float(np.linalg.norm(D, 2))
+    H = G + G.conj().T
+    lam = float(np.linalg.eigvalsh(H)[0])
+    den = 2.0 * max(float(np.linalg.norm(G, 2)), _RHO_FLOOR * mag, 1e-300)
+    return lam / den, lam
+
+
+def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict: bool,
+                     tolerances: Mapping[str, float]) -> bool:
+    """Recompute the witness of a refutation (``evidence`` as stored by the certifier) from ``system``.
+
+    ``tolerances`` holds the tolerances of the exact test (``tol``,
+    ``hurwitz_tol``, ``axis_tol``, ``feedthrough_tol``). True when the witness
+    still shows the violation.
+
+    Examples
+    --------
+    >>> from lmispr.systems import as_statespace_data
+    >>> s = as_statespace_data(([[-1.0]], [[1.0]], [[-1.0]]))
+    >>> ev = {"reason": "cb_not_positive_definite"}
+    >>> check_refutation(s, ev, True, {"tol": 1e-9, "hurwitz_tol": 1e-9, "axis_tol": 1e-5, "feedthrough_tol": 1e-12})
+    True
+    """
+    ev, s = evidence, system
+    reason = ev.get("reason")
+    tol = float(tolerances["tol"])
+    try:
+        if reason in ("not_hurwitz", "unstable", "hidden_marginal_mode"):
+            lam = complex(float(ev["eigenvalue_real"]), float(ev["eigenvalue_imag"]))
+            eig = np.linalg.eigvals(s.A)
+            close = float(np.min(np.abs(eig - lam))) <= 1e-6 * max(1.0, abs(lam), float(np.linalg.norm(s.A, 2)))
+            thr = float(ev["real_part_threshold"])
+            if reason == "not_hurwitz":
+                return bool(close and lam.real >= thr)
+            if reason == "unstable":
+                return bool(close and lam.real > thr)
+            h = hidden_mode_test(s.A, s.B, s.C, lam)
+            return bool(close and abs(lam.real) <= thr and h["controllable"] != h["observable"])
+        if reason == "feedthrough_not_psd":
+            if "channel_scaling" in ev:
+                # the witness is a congruence S (D + D') S with a negative eigenvalue (same inertia)
+                sv = np.asarray(ev["channel_scaling"], dtype=float)
+                Rs = sv[:, None] * (s.D + s.D.T) * sv[None, :]
+                return bool(np.linalg.eigvalsh(0.5 * (Rs + Rs.T))[0] < float(ev["threshold"]))
+            return bool(np.linalg.eigvalsh(s.D + s.D.T)[0] < float(ev["threshold"]))
+        if reason in ("hermitian_part_not_positive_definite", "hermitian_part_negative"):
+            w = float(ev["omega"])
+            if not math.isfinite(w):
+                R = s.D + s.D.T
+                lam = float(np.linalg.eigvalsh(R)[0])
+                nR = float(np.linalg.norm(R, 2))
+                return bool(lam <= tol * nR if strict else lam < -tol * max(nR, 1.0))
+            if ev.get("metric") == "reduced":
+                sd, sc = scale_realization(s)
+                red = spr_reduction(sd.A, sd.B, sd.C, sd.D, int(ev.get("null_dim", 0)))
+                rho, _ = _rho_dense(red.A_r, red.B_r, red.C_r, red.D_r, float(sc.omega_to_scaled(w)))
+            else:
+                rho, _ = _rho_dense(s.A, s.B, s.C, s.D, w)
+            return bool(rho <= tol if strict else rho < -tol)
+        if reason in ("cb_not_symmetric", "cb_not_positive_definite", "high_frequency_condition"):
+            r = necessary_conditions(s, strict=strict, **dict(tolerances))
+            return bool(r.holds is False and r.reason == reason)
+    except (KeyError, ValueError, TypeError, np.linalg.LinAlgError):
+        return False
+    return False

@@ -1,0 +1,347 @@
+"""Frequency sweeps of the Hermitian part: the scan that refines candidates, the sweep test, plots.
+
+A sweep supplies evidence and refutations; it never certifies.
+Numerical decisions. Near-axis eigenvalues are only *candidates*: the
+decision is made by evaluating ``rho(w) = lambda_min(Phi(jw)) / (2 ||G(jw)||)``
+(for a scalar ``g`` this is ``cos(arg g(jw))``) at the candidates, at
+``w = 0``, at the geometric midpoints between them, and on a local
+refinement, and a violation is reported with the frequency where it was
+found. For singular ``D + D'`` the ``rho`` that decides is that of ``K``
+(whose Hermitian part, unlike that of ``G``, does not decay at high
+frequency, and is positive exactly where that of ``G`` is), except at the
+zeros of ``G``, where ``G``'s own is used. All thresholds are relative and are applied to a realization that is
+balanced and normalised by exact powers of two
+(:func:`lmispr.certify.realization.scale_realization`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from ..systems import as_real_number, as_real_vector, as_statespace_data
+from .analysis import _RHO_FLOOR, _RHO_RESOLVED, AxisTest, _Analysis, _result, _setup
+from .conditions import _pr_necessary, _spr_necessary
+from .frequency import FrequencyEvaluator
+from .realization import scale_realization
+
+__all__ = [
+    "sweep_grid",
+    "sweep_test",
+    "hermitian_part",
+    "frequency_sweep",
+    "FrequencySweep",
+]
+
+
+def sweep_grid(A: Any, points_per_decade: int = 40, extra: Any = ()) -> np.ndarray:
+    """An adaptive frequency grid for a realization with state matrix ``A``.
+
+    ``w = 0``, a logarithmic grid from ``0.01`` times the smallest to ``100``
+    times the largest eigenvalue modulus of ``A`` (at least one decade either
+    side of one when ``A`` is small), ``points_per_decade`` points per
+    decade, plus the moduli and imaginary parts of the eigenvalues (the
+    resonances) and any ``extra`` frequencies. Sorted, unique.
+
+    Examples
+    --------
+    >>> w = sweep_grid([[-1.0]], 10)
+    >>> float(w[0]), bool(w[-1] >= 100.0), bool(1.0 in w)
+    (0.0, True, True)
+    """
+    A = np.asarray(A, dtype=float)
+    lam = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    mods = np.abs(lam)
+    nz = mods[mods > 0]
+    lo = 0.01 * (float(nz.min()) if nz.size else 1.0)
+    hi = 100.0 * (float(nz.max()) if nz.size else 1.0)
+    lo, hi = min(lo, 0.1), max(hi, 10.0)
+    lo = max(lo, 1e-12 * hi)
+    ndec = np.log10(hi / lo)
+    npts = int(min(max(points_per_decade * ndec, 10), 4000))
+    w = np.concatenate([[0.0], np.logspace(np.log10(lo), np.log10(hi), npts), nz,
+                        np.abs(lam.imag[lam.imag != 0]), np.atleast_1d(np.asarray(extra, dtype=float))])
+    w = w[np.isfinite(w) & (w >= 0)]
+    return np.unique(w)
+
+
+def _metric(an: _Analysis, src: str):
+    return an.rho_G if src == "zero_of_G" else an.rho
+
+
+def _refine(an: _Analysis, lo: float, hi: float, src: str = "") -> tuple[float, float, float]:
+    """Minimise rho on ``[lo, hi]`` (bounded Brent); returns ``(omega, rho, lambda_min)``."""
+    f = _metric(an, src)
+    lo = max(lo, 0.0)
+    if not hi > lo:
+        r, lam = f([lo])
+        return lo, float(r[0]), float(lam[0])
+    res = minimize_scalar(lambda w: min(float(f([w])[0][0]), 1e3), bounds=(lo, hi), method="bounded",
+                          options={"xatol": max(1e-13 * hi, 1e-300), "maxiter": 60})
+    w = float(res.x)
+    r, lam = f([w])
+    return w, float(r[0]), float(lam[0])
+
+
+def _scan(an: _Analysis, candidates: list[tuple[float, float, str]], grid: np.ndarray | None = None
+          ) -> tuple[float, float, float, str, int]:
+    """Evaluate rho at candidates, midpoints and a grid, and refine where it is small.
+
+    ``candidates`` holds ``(omega, width, source)``: each candidate whose rho
+    is below 0.5 is refined on ``omega +- width``; so are the (up to six
+    lowest) local minima of rho along the sorted evaluation points. Returns
+    the minimum ``(rho, omega, lambda_min, source, n_evaluations)`` in
+    scaled units.
+    """
+    pts: list[tuple[float, str]] = [(0.0, "omega=0")]
+    pts += [(c[0], c[2]) for c in candidates]
+    ws = sorted({c[0] for c in candidates if c[0] > 0})
+    if ws:
+        allw = [0.0] + ws
+        pts += [(float(np.sqrt(a * b)) if a > 0 else b / 2.0, "midpoint") for a, b in zip(allw[:-1], allw[1:])]
+        pts.append((2.0 * ws[-1], "midpoint"))
+    if grid is not None:
+        pts += [(float(w), "grid") for w in grid]
+    wv = np.array([p[0] for p in pts])
+    rho, lam = an.rho(wv)
+    gsel = np.array([p[1] == "zero_of_G" for p in pts])
+    if np.any(gsel):
+        rho[gsel], lam[gsel] = an.rho_G(wv[gsel])
+    nev = int(wv.size)
+    i = int(np.argmin(rho))
+    best = (float(rho[i]), float(wv[i]), float(lam[i]), pts[i][1])
+    jobs: list[tuple[float, float, str]] = []
+    for (w, width, src), r in zip(candidates, rho[1:1 + len(candidates)]):
+        if r < 0.5:
+            jobs.append((w - width, w + width, src))
+    order = np.argsort(wv, kind="stable")
+    ws_sorted, rs_sorted = wv[order], rho[order]
+    loc = [j for j in range(ws_sorted.size)
+           if rs_sorted[j] < 0.5 and (j == 0 or rs_sorted[j] <= rs_sorted[j - 1])
+           and (j == ws_sorted.size - 1 or rs_sorted[j] <= rs_sorted[j + 1])]
+    loc = sorted(loc, key=lambda j: rs_sorted[j])[:6]
+    for j in loc:
+        lo = ws_sorted[j - 1] if j > 0 else 0.0
+        hi = ws_sorted[j + 1] if j + 1 < ws_sorted.size else 2.0 * ws_sorted[j] + 1e-3
+        jobs.append((float(lo), float(hi), pts[int(order[j])][1]))
+    for lo, hi, src in jobs:
+        wr, rr, lr = _refine(an, lo, hi, src)
+        nev += 30
+        if rr < best[0]:
+            best = (rr, wr, lr, src)
+    return best + (nev,)
+
+
+def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
+    """Set the verdict of a strict test whose (reduced) ``rho`` at ``w_s`` is at most ``tol``.
+
+    REFUTED (``hermitian_part_not_positive_definite``) unless ``G``'s own
+    Hermitian part there has ``lambda_min`` above :data:`_RHO_RESOLVED`
+    times the rounding scale of its evaluation; then it is undecided
+    (``hermitian_part_margin_below_tol``): ``G(jw) + G(jw)^H`` is positive
+    definite there, only by less than the tolerance.
+    """
+    wit = an.witness(w_s, rho, src)
+    an.evidence.update(wit)
+    an.evidence.update({"source": source or src, "threshold": tol})
+    # Resolvable: lambda_min of G's own Hermitian part above the rounding level of its evaluation,
+    # _RHO_RESOLVED times the magnitude of the summed terms C (jw - A)^-1 B + D (not of G itself,
+    # which can cancel to zero, as at a zero of G on the axis).
+    lam, gain, mag = an.ev.lambda_min_and_gain(np.array([w_s]))
+    if float(lam[0]) > _RHO_RESOLVED * max(float(mag[0]), float(gain[0])):
+        an.holds, an.reason = None, "hermitian_part_margin_below_tol"
+        an.evidence["resolution"] = _RHO_RESOLVED
+    else:
+        an.holds, an.reason = False, "hermitian_part_not_positive_definite"
+
+
+def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **tolerances: float) -> AxisTest:
+    """Necessary conditions plus a dense frequency sweep: it refutes, it never certifies.
+
+    After :func:`necessary_conditions`, the normalised Hermitian part ``rho``
+    (of the reduced system for strict tests with singular ``D + D'``, see
+    :class:`_Analysis`) is evaluated on :func:`sweep_grid` (including the
+    zeros of ``G`` for strict tests) and refined at its lowest local minima.
+    ``holds`` is False with the frequency of a violation (``rho <= tol`` for
+    strict, ``rho < -tol`` for non-strict tests), and otherwise None.
+
+    Examples
+    --------
+    >>> from lmispr.certify.sweep import sweep_test
+    >>> r = sweep_test(([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[-1.0, 1.0]]))
+    >>> r.holds, r.reason
+    (False, 'hermitian_part_not_positive_definite')
+    """
+    t0 = time.perf_counter()
+    an = _setup(sys, strict, tolerances)
+    go = _spr_necessary(an) if strict else _pr_necessary(an)
+    if not go:
+        if an.holds is None and an.reason == "marginally_stable" and not strict:
+            pass            # a marginally stable system can still be refuted by the sweep
+        else:
+            return _result(an, t0)
+    tol = an.tols["tol"]
+    extra: list[float] = []
+    cands: list[tuple[float, float, str]] = []
+    if strict and an.reduction is not None and an.null_dim and an.reduction.A_r.size:
+        z = np.linalg.eigvals(an.reduction.A_r)
+        for zz in z:
+            cands.append((abs(float(zz.imag)), max(10 * abs(float(zz.real)), 1e-6 * abs(zz), 1e-9), "zero_of_G"))
+    grid = sweep_grid(an.scaled.A, points_per_decade, extra)
+    rmin, wmin, lmin, src, nev = _scan(an, cands, grid)
+    an.evidence["evaluations"] = nev
+    viol = rmin <= tol if strict else rmin < -tol
+    source = "sweep" if src in ("grid", "midpoint", "omega=0") else src
+    if viol and strict:
+        _strict_violation(an, wmin, rmin, src, tol, source)
+    elif viol:
+        an.holds = False
+        an.reason = "hermitian_part_negative"
+        an.evidence.update(an.witness(wmin, rmin, src))
+        an.evidence.update({"source": source, "threshold": -tol})
+    else:
+        an.holds = None
+        an.reason = "no_violation_found"
+        an.evidence.update({"min_rho": rmin, "omega_min_rho": float(an.scaling.omega_to_original(wmin))})
+    return _result(an, t0)
+
+
+def hermitian_part(sys: Any, w: Any) -> np.ndarray:
+    """``G(j w) + G(j w)^H`` at the frequencies ``w``.
+
+    Returns an array of shape ``(len(w), m, m)``, or ``(m, m)`` for a scalar
+    ``w``. The evaluation uses the balanced realization and the complex
+    Schur form of ``A``.
+
+    Examples
+    --------
+    >>> from lmispr.certify import hermitian_part
+    >>> hermitian_part(([[-1.0]], [[1.0]], [[1.0]]), 1.0)
+    array([[1.+0.j]])
+    """
+    data = as_statespace_data(sys, "sys", square=True)
+    scalar = np.ndim(w) == 0
+    wv = as_real_vector(w, "w")
+    sd, sc = scale_realization(data)
+    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
+    H = ev.hermitian(sc.omega_to_scaled(wv)) / sc.g ** 2
+    _check_no_axis_pole(H, wv)
+    return H[0] if scalar else H
+
+
+def _check_no_axis_pole(values: np.ndarray, w: np.ndarray) -> None:
+    """A non-finite frequency response means ``j w`` is (numerically) a pole of ``G``: say so."""
+    bad = ~np.all(np.isfinite(values.reshape(values.shape[0], -1)), axis=1)
+    if np.any(bad):
+        raise ValueError(f"G(jw) is not finite at w = {float(w[np.argmax(bad)]):g}: "
+                         "G has a pole on the imaginary axis there")
+
+
+@dataclass(frozen=True)
+class FrequencySweep:
+    """The Hermitian part of ``G`` on a frequency grid (see :func:`frequency_sweep`).
+
+    Attributes
+    ----------
+    omega : numpy.ndarray
+        Frequencies (rad per unit time), sorted, including 0.
+    lambda_min : numpy.ndarray
+        ``lambda_min(G(j omega) + G(j omega)^H)``.
+    sigma_max : numpy.ndarray
+        ``sigma_max(G(j omega))``.
+    rho : numpy.ndarray
+        ``lambda_min / (2 sigma_max)`` (``cos(arg g)`` for a scalar ``g``).
+    omega_star, lambda_star, rho_star : float
+        Where ``rho`` is smallest (after refinement), and its values there:
+        the frequency closest to violating positive realness in relative
+        terms.
+    omega_min_lambda, min_lambda : float
+        Where ``lambda_min`` itself is smallest (after refinement), and the
+        value (for a stable ``G``, half of it is the input feedforward
+        passivity index).
+    """
+
+    omega: np.ndarray
+    lambda_min: np.ndarray
+    sigma_max: np.ndarray
+    rho: np.ndarray
+    omega_star: float
+    lambda_star: float
+    rho_star: float
+    omega_min_lambda: float = float("nan")
+    min_lambda: float = float("nan")
+
+
+def frequency_sweep(sys: Any, w: Any = None, *, points_per_decade: int = 40, refine: bool = True) -> FrequencySweep:
+    """The smallest eigenvalue of ``G(jw) + G(jw)^H`` on an adaptive grid.
+
+    The default grid (:func:`sweep_grid`) spans two
+    decades beyond the eigenvalues of ``A`` with ``points_per_decade``
+    points per decade and includes ``w = 0`` and the resonances; with
+    ``refine`` the lowest local minima of ``rho`` are located by bounded
+    Brent iterations and added to the grid. A sweep supplies evidence and
+    plots; it never certifies.
+
+    Examples
+    --------
+    >>> from lmispr.certify import frequency_sweep
+    >>> sw = frequency_sweep(([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[-1.0, 1.0]]))
+    >>> bool(sw.rho_star < 0), round(sw.omega_star, 2)             # (s - 1)/(s^2 + 0.1 s + 1): g(0) = -1
+    (True, 0.0)
+    """
+    from scipy.optimize import minimize_scalar
+
+    data = as_statespace_data(sys, "sys", square=True)
+    if w is None:
+        points_per_decade = int(as_real_number(points_per_decade, "points_per_decade", positive=True, integer=True))
+    sd, sc = scale_realization(data)
+    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
+    if w is None:
+        ws = sweep_grid(sd.A, points_per_decade)
+    else:
+        wv = as_real_vector(w, "w")
+        if np.any(wv < 0):
+            raise ValueError(f"w must hold nonnegative frequencies, found {float(wv.min()):g}")
+        ws = np.unique(np.asarray(sc.omega_to_scaled(wv)))
+
+    def rho_of(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        lam, gain, mag = ev.lambda_min_and_gain(x)
+        den = 2.0 * np.maximum(np.maximum(gain, _RHO_FLOOR * mag), 1e-300)
+        return lam / den, lam, gain
+
+    rho, lam, gain = rho_of(ws)
+    if not np.all(np.isfinite(lam)):
+        if w is not None:
+            _check_no_axis_pole(lam[:, None], sc.omega_to_original(ws))
+        keep = np.isfinite(lam)          # the default grid hit a pole on the axis: skip that point
+        ws, rho, lam, gain = ws[keep], rho[keep], lam[keep], gain[keep]
+    if refine and ws.size >= 3:
+        extra = []
+        for k_ in (0, 1):              # the minima of rho, then of lambda_min
+            r = np.where(np.isfinite(rho), rho, np.inf) if k_ == 0 else np.where(np.isfinite(lam), lam, np.inf)
+            loc = [j for j in range(1, ws.size - 1) if r[j] <= r[j - 1] and r[j] <= r[j + 1]]
+            loc = sorted(loc, key=lambda j: r[j])[:6 if k_ == 0 else 3]
+            for j in loc:
+                res = minimize_scalar(lambda x: min(float(rho_of(np.array([x]))[k_][0]), 1e3 if k_ == 0 else 1e300),
+                                      bounds=(ws[j - 1], ws[j + 1]), method="bounded",
+                                      options={"xatol": 1e-12 * ws[j + 1]})
+                extra.append(float(res.x))
+        if extra:
+            ex = np.array(extra)
+            r2, l2, g2 = rho_of(ex)
+            ws = np.concatenate([ws, ex])
+            rho, lam, gain = np.concatenate([rho, r2]), np.concatenate([lam, l2]), np.concatenate([gain, g2])
+            o = np.argsort(ws, kind="stable")
+            ws, rho, lam, gain = ws[o], rho[o], lam[o], gain[o]
+    finite = np.isfinite(rho)
+    i = int(np.argmin(np.where(finite, rho, np.inf))) if np.any(finite) else 0
+    j = int(np.argmin(np.where(np.isfinite(lam), lam, np.inf))) if np.any(np.isfinite(lam)) else 0
+    g2 = sc.g ** 2
+    return FrequencySweep(omega=sc.omega_to_original(ws), lambda_min=lam / g2, sigma_max=gain / g2, rho=rho,
+                          omega_star=float(sc.omega_to_original(ws[i])), lambda_star=float(lam[i] / g2),
+                          rho_star=float(rho[i]), omega_min_lambda=float(sc.omega_to_original(ws[j])),
+                          min_lambda=float(lam[j] / g2))
