@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from lmispr._tracking import simulate_tracking
+from lmispr.simulate import simulate_tracking
 from lmispr.plants.two_link import TwoLinkArm
 
 G_FO = (-50.0 * np.eye(2), np.eye(2), 500.0 * np.eye(2))

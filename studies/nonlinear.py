@@ -1,8 +1,7 @@
 """The study's nonlinear two-link tracking runs: ``nonlinear.csv`` and ``figures/two-link_nonlinear_*.png``.
 
 Every two-link controller of the study is closed around the full nonlinear
-flexible arm (:func:`lmispr._tracking.simulate_tracking`, re-exported as
-``lmispr.simulate.simulate_tracking``) on the paper's manoeuvre, eq. (3) from
+flexible arm (:func:`lmispr.simulate.simulate_tracking`) on the paper's manoeuvre, eq. (3) from
 ``(0, 0)`` to ``(-15 deg, -30 deg)``, with the rigid inverse-dynamics
 feedforward of the nominal arm, at each payload factor (default nominal and
 1.5x; the feedforward keeps the nominal payload, so the 1.5x runs carry a
@@ -14,7 +13,7 @@ Outputs under ``out_dir``:
 
 * ``nonlinear.csv`` with exactly the columns :data:`NONLINEAR_COLUMNS`, one
   row per method and payload factor (see :attr:`TrackingResult.metrics
-  <lmispr._tracking.TrackingResult.metrics>` for the definitions: tip errors
+  <lmispr.simulate.TrackingResult.metrics>` for the definitions: tip errors
   in m, residual vibration in m/s, settling time in s from the start of the
   move with a 1 mm band, ``inf`` when not settled);
 * ``figures/two-link_nonlinear_<method>.png``: x and y tip position (top)
@@ -33,7 +32,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from lmispr._tracking import DEFAULT_MOVE_TIME, DEFAULT_T_FINAL, TrackingResult, simulate_tracking
+from lmispr.simulate import DEFAULT_MOVE_TIME, DEFAULT_T_FINAL, TrackingResult, simulate_tracking
 from lmispr.plants.two_link import TwoLinkArm
 
 __all__ = ["FIRST_ORDER_RATE", "NONLINEAR_COLUMNS", "QUICK_T_FINAL", "controller_arrays", "design_two_link", "main", "plot_tracking",
@@ -109,7 +108,7 @@ def plot_tracking(runs: Sequence[tuple[str, TrackingResult]], title: str = ""):
 
     Examples
     --------
-    >>> from lmispr._tracking import simulate_tracking
+    >>> from lmispr.simulate import simulate_tracking
     >>> r = simulate_tracking(None, None, None, t_final=0.2, move_time=0.2, n_points=21)
     >>> fig = plot_tracking([("feedforward only", r)], "demo")
     >>> len(fig.axes)
@@ -181,7 +180,7 @@ def run_nonlinear(results: Mapping[str, Any], out_dir: str | Path, payload_facto
     figures : bool, optional
         Write the figures (default True).
     **sim_kwargs
-        Further keywords of :func:`~lmispr._tracking.simulate_tracking`
+        Further keywords of :func:`~lmispr.simulate.simulate_tracking`
         (integrator options, ``mu``, ``feedforward``, ...).
 
     Returns

@@ -13,8 +13,9 @@ from scipy.integrate import trapezoid
 
 from lmispr.h2 import closed_loop
 from lmispr.plants.two_link import TABLE3, THETA_B, TwoLinkArm
-from lmispr._tracking import (DEFAULT_MOVE_TIME, THETA_A, TrackingResult, _ClosedLoop, _Kinematics,
-                              frozen_path_spectrum, quintic_profile, simulate_tracking)
+from lmispr.simulate import DEFAULT_MOVE_TIME, THETA_A, TrackingResult, frozen_path_spectrum, quintic_profile, simulate_tracking
+from lmispr.simulate.arm_loop import TipKinematics as _Kinematics
+from lmispr.simulate.arm_loop import TrackingLoop as _ClosedLoop
 
 # A first-order SPR rate controller G(s) = h / (s + a) I_2 (a = 50 rad/s, h = 500 N/m, DC gain 10 N s/m)
 # with Kp = 40 I_2 N/m: positive real part h a / (a^2 + w^2) at every w and w^2 Re g -> h a > 0.

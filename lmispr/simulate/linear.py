@@ -1,10 +1,9 @@
-"""Time responses of the controlled manipulators.
+"""Linear time responses of the controlled manipulators.
 
 :func:`simulate_initial` is the single-link linear regulation response of the
 paper's Section 5 (Figs. 3, 6 and 8): the closed loop of the proportional
 prewrap and the SPR rate controller released from a tip initial condition.
-Further simulations (the nonlinear two-link tracking of Section 6) belong in
-this module as well, each with its own result type listed in ``__all__``.
+The nonlinear two-link tracking of Section 6 is :mod:`lmispr.simulate.tracking`.
 
 Conventions are those of ARCHITECTURE.md: the controller ``G = (Ac, Bc, Cc)``
 is strictly proper and closes the loop as ``u = -G y`` after the prewrap
@@ -19,9 +18,9 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from .h2 import STABILITY_RTOL
-from .plant import GeneralizedPlant, as_kp
-from .systems import as_controller, as_matrix, as_real_number, as_real_vector
+from ..h2 import STABILITY_RTOL
+from ..plant import GeneralizedPlant, as_kp
+from ..systems import as_controller, as_matrix, as_real_number, as_real_vector
 
 __all__ = ["InitialResponse", "simulate_initial", "true_tip_outputs"]
 
@@ -176,39 +175,9 @@ def simulate_initial(plant: GeneralizedPlant, controller: Any, Kp: Any = None, x
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, found {n_points!r}")
     c_pos, c_vel = true_tip_outputs(plant)
-    Ac, Bc, Cc = as_controller(controller)
-    n, nc = plant.n, Ac.shape[0]
-    if Bc.shape[1] != plant.p or Cc.shape[0] != plant.m:
-        raise ValueError(f"controller must map {plant.p} measurement(s) to {plant.m} input(s), "
-                         f"found Bc with {Bc.shape[1]} columns and Cc with {Cc.shape[0]} rows")
-    A = plant.A
-    K = None
-    if Kp is not None:
-        if plant.Cp is None:
-            raise ValueError(f"Kp was given but plant {plant.name!r} has no position output Cp")
-        K = as_kp(Kp, plant.m)
-        A = A - plant.B2 @ K @ plant.Cp
-    Acl = np.block([[A, -plant.B2 @ Cc], [Bc @ plant.C2, Ac]])
-
-    if x0 is None:
-        L = float(c_pos[0])
-        if not L > 0:
-            raise ValueError(f"the true-tip output of {plant.name!r} has no hub-angle term; give x0 explicitly")
-        N = n // 2
-        z0 = np.zeros(n + nc)
-        r0 = as_real_vector(rho0, "rho0")
-        if r0.size != 2:
-            raise ValueError(f"rho0 must be (tip position, tip rate), found {r0.size} value(s)")
-        z0[0] = r0[0] / L
-        z0[N] = r0[1] / L
-    else:
-        z0 = as_matrix(x0, "x0").ravel()
-        if z0.size == n:
-            z0 = np.concatenate([z0, np.zeros(nc)])
-        elif z0.size != n + nc:
-            raise ValueError(f"x0 must have {n} (plant) or {n + nc} (plant + controller) entries, found {z0.size}")
-        if not np.all(np.isfinite(z0)):
-            raise ValueError("x0 must be finite")
+    Acl, K, Cc = _regulation_loop(plant, controller, Kp)
+    n, nc = plant.n, Cc.shape[1]
+    z0 = _initial_state(plant, nc, c_pos, x0, rho0)
 
     t = np.linspace(0.0, float(t_final), int(n_points))
     Phi = sla.expm(Acl * (t[1] - t[0]))
@@ -231,10 +200,43 @@ def simulate_initial(plant: GeneralizedPlant, controller: Any, Kp: Any = None, x
                            stable=bool(stable), spectral_abscissa=abscissa)
 
 
-# The nonlinear two-link tracking simulation lives in its own module (it is
-# large); it is part of this module's public API.
-from ._tracking import TrackingResult as TrackingResult  # noqa: E402
-from ._tracking import frozen_path_spectrum as frozen_path_spectrum  # noqa: E402
-from ._tracking import simulate_tracking as simulate_tracking  # noqa: E402
+def _regulation_loop(plant: GeneralizedPlant, controller: Any, Kp: Any) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """The closed-loop matrix of :func:`simulate_initial`, the prewrap gain (None: none) and ``Cc``."""
+    Ac, Bc, Cc = as_controller(controller)
+    if Bc.shape[1] != plant.p or Cc.shape[0] != plant.m:
+        raise ValueError(f"controller must map {plant.p} measurement(s) to {plant.m} input(s), "
+                         f"found Bc with {Bc.shape[1]} columns and Cc with {Cc.shape[0]} rows")
+    A = plant.A
+    K = None
+    if Kp is not None:
+        if plant.Cp is None:
+            raise ValueError(f"Kp was given but plant {plant.name!r} has no position output Cp")
+        K = as_kp(Kp, plant.m)
+        A = A - plant.B2 @ K @ plant.Cp
+    return np.block([[A, -plant.B2 @ Cc], [Bc @ plant.C2, Ac]]), K, Cc
 
-__all__ += ["TrackingResult", "simulate_tracking", "frozen_path_spectrum"]
+
+def _initial_state(plant: GeneralizedPlant, nc: int, c_pos: np.ndarray, x0: Any,
+                   rho0: tuple[float, float]) -> np.ndarray:
+    """The closed-loop state at ``t = 0`` of :func:`simulate_initial` (rigid body at ``rho0`` unless ``x0``)."""
+    n = plant.n
+    if x0 is None:
+        L = float(c_pos[0])
+        if not L > 0:
+            raise ValueError(f"the true-tip output of {plant.name!r} has no hub-angle term; give x0 explicitly")
+        N = n // 2
+        z0 = np.zeros(n + nc)
+        r0 = as_real_vector(rho0, "rho0")
+        if r0.size != 2:
+            raise ValueError(f"rho0 must be (tip position, tip rate), found {r0.size} value(s)")
+        z0[0] = r0[0] / L
+        z0[N] = r0[1] / L
+        return z0
+    z0 = as_matrix(x0, "x0").ravel()
+    if z0.size == n:
+        z0 = np.concatenate([z0, np.zeros(nc)])
+    elif z0.size != n + nc:
+        raise ValueError(f"x0 must have {n} (plant) or {n + nc} (plant + controller) entries, found {z0.size}")
+    if not np.all(np.isfinite(z0)):
+        raise ValueError("x0 must be finite")
+    return z0
