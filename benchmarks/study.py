@@ -17,7 +17,8 @@ import statistics
 import tempfile
 from collections import defaultdict
 
-from studies.run import default_jobs, run_study
+from studies.executors import default_jobs
+from studies.run import run_study
 
 
 def main() -> None:

@@ -121,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the nonlinear two-link tracking simulations (nonlinear.csv)")
     s.add_argument("--timeout", type=_timeout, default=None, metavar="SECONDS",
                    help="per-job wall-time limit; a job over it becomes an error row "
-                   "(default studies.run.DEFAULT_TIMEOUT, 600 s; 0 for none)")
+                   "(default studies.jobs.DEFAULT_TIMEOUT, 600 s; 0 for none)")
     s.add_argument("--strict", action="store_true", help="exit with 1 if any job failed")
     s.add_argument("-v", "--verbose", action="store_true", help="debug logging (tracebacks on the console)")
     s.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")

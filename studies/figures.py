@@ -4,7 +4,7 @@ The plotting primitives of general use (Bode diagrams of SISO controllers,
 time responses, J2 and stability against the tip-mass factor, ranking bars,
 the MIMO singular-value and Hermitian-part plot) live in
 :mod:`lmispr.plotting` and are re-exported here. :func:`make_figures` draws
-the study's figures from a :class:`studies.run.StudyResult`:
+the study's figures from a :class:`studies.results.StudyResult`:
 
 * ``<plant>_bode.png``: Bode diagrams of every SISO controller on the plant
   (the paper's Figs. 2, 5 and 7);
@@ -48,7 +48,7 @@ from lmispr.plotting import (
 )
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .run import JobOutcome, StudyResult
+    from .results import JobOutcome, StudyResult
 
 __all__ = [
     "VERDICT_COLORS",

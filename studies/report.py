@@ -15,7 +15,7 @@ Formats (ARCHITECTURE.md and issue 8), all under the output directory:
   reports one. ``J2`` is recomputable from this file and the plant file
   alone with the closed-loop conventions of ARCHITECTURE.md.
 * ``ranking.csv`` / ``ranking.md``: exactly
-  :data:`studies.run.RANKING_COLUMNS`.
+  :data:`studies.results.RANKING_COLUMNS`.
 * ``ritz_evolution.csv``: ``plant, n, J2, Kp, a, h1 .. hN`` (then
   ``Z11, Z12, Z22, Kp11, Kp12, Kp22`` for MIMO Ritz designs) and ``method``,
   one row per order of every method whose result has ``info["evolution"]``.
@@ -34,10 +34,10 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from .run import RANKING_COLUMNS, REFERENCE_METHOD, JobOutcome, _jsonable
+from .results import RANKING_COLUMNS, REFERENCE_METHOD, JobOutcome, jsonable
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .run import StudyResult
+    from .results import StudyResult
 
 __all__ = [
     "controller_record",
@@ -125,13 +125,13 @@ def _ranking_cells(ranking: pd.DataFrame, outcomes: Iterable[JobOutcome]) -> pd.
 
 
 def ranking_markdown(ranking: pd.DataFrame, outcomes: Iterable[JobOutcome], heading_level: int = 2) -> str:
-    """One Markdown table per plant, each with exactly :data:`~studies.run.RANKING_COLUMNS`.
+    """One Markdown table per plant, each with exactly :data:`~studies.results.RANKING_COLUMNS`.
 
     Examples
     --------
     >>> o = JobOutcome("beam1", "h2-optimal", "baseline", "ok",
     ...                result={"J2": 1.5, "order": 10, "verdict": "refuted", "seconds": 0.01})
-    >>> from studies.run import rank
+    >>> from studies.ranking import rank
     >>> print(ranking_markdown(rank([o]), [o]).splitlines()[2])
     | plant | method | family | order | J2 | J2_over_H2 | verdict | seconds | stable_tip_mass_min | stable_tip_mass_max | J2_tip_mass_1.5 |
     """
@@ -157,7 +157,7 @@ def controller_record(o: JobOutcome) -> dict[str, Any]:
     rec["robustness"] = o.robustness
     if o.evolution:
         rec["evolution"] = o.evolution
-    return _jsonable(rec)
+    return jsonable(rec)
 
 
 def _kp_cell(kp: Any) -> Any:
@@ -270,7 +270,7 @@ def write_data(result: "StudyResult") -> list[Path]:
         d = plant.to_dict()
         d["metadata"] = dict(d.get("metadata") or {})
         d["metadata"]["study_constructor"] = result.plant_specs[name].constructor_call
-        files.append(_write_json(out / "plants" / f"{name}.json", _jsonable(d)))
+        files.append(_write_json(out / "plants" / f"{name}.json", jsonable(d)))
     for o in result.outcomes:
         if o.status == "ok":
             files.append(_write_json(out / "controllers" / f"{o.plant}__{o.method}.json", controller_record(o)))
@@ -336,7 +336,7 @@ def _metadata_tables(md: Mapping[str, Any]) -> str:
         parts.append(markdown_table(pd.DataFrame(scalars, columns=["quantity", "value"]), {"value": str}))
     for k, v in nested:
         rows = [(kk, format_value(vv, 6) if isinstance(vv, (int, float)) and not isinstance(vv, bool)
-                 else json.dumps(_jsonable(vv)) if isinstance(vv, (list, tuple, Mapping)) else str(vv))
+                 else json.dumps(jsonable(vv)) if isinstance(vv, (list, tuple, Mapping)) else str(vv))
                 for kk, vv in v.items()]
         parts.append(f"*{k}*\n\n" + markdown_table(pd.DataFrame(rows, columns=["name", "value"]), {"value": str}))
     return "\n\n".join(parts)
@@ -435,7 +435,7 @@ def write_report(result: "StudyResult") -> Path:
         lines += ["## Robustness to the tip mass", "",
                   "Each manipulator controller, designed on the nominal plant, is closed on the plant rebuilt "
                   "with the payload scaled by f (both payloads on the two-link arm). Stability and J2(f) are "
-                  "evaluated on the diagonally balanced closed loop (`studies.run.closed_loop_h2`): a large "
+                  "evaluated on the diagonally balanced closed loop (`studies.robustness.closed_loop_h2`): a large "
                   "prewrap gain Kp inflates the norm of the unbalanced closed-loop matrix, and a stability margin "
                   "relative to that norm would call well-damped loops unstable. The data are in `robustness.csv`.",
                   ""] + rob + [""]

@@ -35,8 +35,11 @@ from lmispr.design.result import NotApplicable, make_result
 from lmispr.parameterizations.ritz import ritz_realization
 from studies import cli
 from studies.registry import Registry, Unavailable, default_registry, resolve_target
-from studies.run import (RANKING_COLUMNS, Job, JobOutcome, RobustnessSettings, certification_available,
-                         closed_loop_h2, rank, run_job, run_study, stability_interval)
+from studies.jobs import Job, certification_available, run_job
+from studies.ranking import rank
+from studies.results import RANKING_COLUMNS, JobOutcome
+from studies.robustness import RobustnessSettings, closed_loop_h2, stability_interval
+from studies.run import run_study
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -491,7 +494,7 @@ def test_a_hanging_method_is_stopped_by_the_per_job_time_limit(tmp_path, jobs):
 
 
 def test_time_limit_arguments(tmp_path, capsys):
-    from studies.run import JobTimeout, time_limit
+    from studies.jobs import JobTimeout, time_limit
 
     with time_limit(None) as armed:
         assert not armed

@@ -1,0 +1,157 @@
+"""The study's result types and their JSON form, shared by the runner, the report and the figures.
+
+* :data:`RANKING_COLUMNS` and :data:`REFERENCE_METHOD`: the ranking table's columns and its reference row;
+* :class:`JobOutcome`: what one (plant, method) job returns (plain data, picklable);
+* :class:`StudyResult`: everything a study produced;
+* :func:`jsonable` and :func:`certificate_dict`: nested lists, floats and strings for the JSON files.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from .registry import PlantSpec
+
+__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "JobOutcome", "StudyResult", "certificate_dict", "jsonable"]
+
+#: The columns of ``ranking.csv`` and ``ranking.md``, in order (issue 8).
+RANKING_COLUMNS = ("plant", "method", "family", "order", "J2", "J2_over_H2", "verdict", "seconds",
+                   "stable_tip_mass_min", "stable_tip_mass_max", "J2_tip_mass_1.5")
+
+#: The method whose J2 is the denominator of ``J2_over_H2``.
+REFERENCE_METHOD = "h2-optimal"
+
+
+@dataclass
+class JobOutcome:
+    """What a job returns: plain data only, so it pickles back from any worker.
+
+    Attributes
+    ----------
+    plant, method, family : str
+    status : {"ok", "error", "not-applicable", "unavailable"}
+    message : str
+        The design message (ok), the exception (error), the reason (n/a) or
+        the missing project module (unavailable: the method needs a module
+        of lmispr or baselines that does not exist yet).
+    traceback : str
+        The formatted traceback of an error ("" otherwise).
+    wall_seconds : float
+        Wall time of the whole job (design, certification and sweep).
+    result : dict or None
+        ``DesignResult.to_dict()`` plus ``"certificate"`` (its ``to_dict()``).
+    evolution : list of dict or None
+        ``result.info["evolution"]`` when the method reports one.
+    robustness : dict or None
+        The tip-mass sweep (see :func:`tip_mass_sweep`) on manipulators.
+    worker : str
+        ``host:pid`` of the process that ran the job.
+    """
+
+    plant: str
+    method: str
+    family: str
+    status: str
+    message: str = ""
+    traceback: str = ""
+    wall_seconds: float = 0.0
+    result: dict[str, Any] | None = None
+    evolution: list[dict[str, Any]] | None = None
+    robustness: dict[str, Any] | None = None
+    worker: str = ""
+
+    @property
+    def verdict(self) -> str:
+        """The ranking verdict: the certificate's, or ``"error"``."""
+        if self.status == "error" or self.result is None:
+            return "error"
+        return str(self.result.get("verdict", "not-checked"))
+
+    @property
+    def J2(self) -> float:
+        """The nominal J2 (``inf`` if unstable, NaN without a result)."""
+        if self.result is None:
+            return float("nan")
+        j = self.result.get("J2")
+        return float("inf") if j is None else float(j)
+
+
+@dataclass
+class StudyResult:
+    """Everything a study produced.
+
+    Attributes
+    ----------
+    out : pathlib.Path
+        The output directory.
+    ranking : pandas.DataFrame
+        The ranking table (:func:`rank`).
+    outcomes : list of JobOutcome
+        Every job, including errors and not-applicable ones.
+    plants : dict
+        Plant id -> the nominal ``GeneralizedPlant``.
+    plant_specs : dict
+        Plant id -> its :class:`PlantSpec`.
+    unavailable : dict
+        ``"method <id>"`` / ``"plant <id>"`` -> why it was skipped.
+    settings : dict
+        quick, seed, jobs, dask scheduler, robustness grid, command line.
+    wall_seconds : float
+        Wall time of the whole study, outputs included.
+    files : list of pathlib.Path
+        Every file written.
+    nonlinear : pandas.DataFrame or None
+        The rows of ``nonlinear.csv`` (the two-link controllers on the
+        nonlinear arm), when that step ran.
+    """
+
+    out: Path
+    ranking: pd.DataFrame
+    outcomes: list[JobOutcome]
+    plants: dict[str, Any]
+    plant_specs: dict[str, PlantSpec]
+    unavailable: dict[str, str]
+    settings: dict[str, Any]
+    wall_seconds: float = 0.0
+    jobs_seconds: float = 0.0
+    files: list[Path] = field(default_factory=list)
+    nonlinear: pd.DataFrame | None = None
+    nonlinear_seconds: float = 0.0
+
+
+def jsonable(obj: Any) -> Any:
+    """Nested lists/floats/str for JSON (NaN and inf become None)."""
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (str, type(None))):
+        return obj
+    if hasattr(obj, "value") and isinstance(getattr(obj, "value"), str):  # an Enum such as Verdict
+        return obj.value
+    return repr(obj)
+
+
+def certificate_dict(cert: Any) -> dict[str, Any] | None:
+    if cert is None:
+        return None
+    try:
+        return jsonable(cert.to_dict())
+    except Exception as exc:  # noqa: BLE001 - the record must survive a faulty to_dict
+        return {"verdict": str(getattr(getattr(cert, "verdict", None), "value", "unknown")),
+                "to_dict_error": f"{type(exc).__name__}: {exc}"}
