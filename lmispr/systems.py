@@ -24,6 +24,7 @@ __all__ = [
     "as_square_matrix",
     "as_symmetric",
     "as_statespace_data",
+    "as_sample_period",
     "as_controller",
     "is_hurwitz",
     "symmetrize",
@@ -254,22 +255,32 @@ def is_hurwitz(A: np.ndarray, margin: float = 0.0) -> bool:
 
 @dataclass(frozen=True)
 class StateSpaceData:
-    """A validated continuous-time realization ``(A, B, C, D)``.
+    """A validated realization ``(A, B, C, D)``, continuous-time unless ``dt`` says otherwise.
 
     Attributes
     ----------
     A, B, C, D : numpy.ndarray
         Real finite matrices with consistent shapes (read-only).
+    dt : float, True or None
+        The sample period: None or 0 for continuous time (the default), a
+        positive number for discrete time, or True for discrete time with an
+        unspecified period (python-control's convention).
     """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
+    dt: float | bool | None = None
 
     def __post_init__(self) -> None:
         for k in ("A", "B", "C", "D"):
             getattr(self, k).setflags(write=False)
+
+    @property
+    def is_discrete(self) -> bool:
+        """True for a discrete-time realization (``dt > 0`` or ``dt is True``)."""
+        return _is_discrete_dt(self.dt)
 
     @property
     def nstates(self) -> int:
@@ -287,38 +298,86 @@ class StateSpaceData:
         return self.C.shape[0]
 
     def to_control(self):
-        """Return the realization as a ``control.StateSpace``."""
+        """Return the realization as a ``control.StateSpace`` (discrete when ``dt`` is set)."""
         import control
 
+        if self.is_discrete:
+            return control.ss(self.A, self.B, self.C, self.D, self.dt)
         return control.ss(self.A, self.B, self.C, self.D)
 
     def freqresp(self, w: np.ndarray) -> np.ndarray:
-        """Frequency response ``G(j w)`` as an array of shape (len(w), p, m)."""
+        """Frequency response as an array of shape (len(w), p, m).
+
+        ``G(j w)`` in continuous time; ``G(exp(j w dt))`` in discrete time
+        (``w`` in rad/s, or in rad/sample when ``dt`` is True).
+        """
         w = np.atleast_1d(np.asarray(w, dtype=float))
         n = self.nstates
         out = np.empty((w.size, self.noutputs, self.ninputs), dtype=complex)
         if n == 0:
             out[:] = self.D
             return out
+        if self.is_discrete:
+            h = 1.0 if self.dt is True else float(self.dt)
+            s = np.exp(1j * w * h)
+        else:
+            s = 1j * w
         # Hessenberg reduction makes each solve O(n^2).
         H, Q = sla.hessenberg(self.A, calc_q=True)
         Bh = Q.T @ self.B
         Ch = self.C @ Q
         eye = np.eye(n)
-        for i, wi in enumerate(w):
-            out[i] = Ch @ np.linalg.solve(1j * wi * eye - H, Bh) + self.D
+        for i, si in enumerate(s):
+            out[i] = Ch @ np.linalg.solve(si * eye - H, Bh) + self.D
         return out
 
 
-def _from_control(sys: Any, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _is_discrete_dt(dt: Any) -> bool:
+    return dt is True or (dt is not None and dt is not False and not isinstance(dt, bool) and float(dt) > 0)
+
+
+def as_sample_period(dt: Any, name: str = "dt") -> float | bool:
+    """Validate a sample period: a positive finite number, or True (discrete, period unspecified).
+
+    Examples
+    --------
+    >>> as_sample_period(0.001)
+    0.001
+    >>> as_sample_period(0.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: dt must be positive, found 0
+    """
+    if dt is True:
+        return True
+    return as_real_number(dt, name, positive=True)
+
+
+_DISCRETE_HELP = ("discrete-time systems are accepted by lmispr.certify_spr, lmispr.certify_pr, "
+                  "lmispr.certify.indices and lmispr.discretize")
+
+
+def _discrete_refused(name: str, dt: Any) -> NotImplementedError:
+    return NotImplementedError(f"{name} must be continuous-time (dt = 0) here, found dt = {dt}; "
+                               f"{_DISCRETE_HELP}")
+
+
+def _control_dt(sys: Any) -> Any:
+    """The time base of a python-control object (None for continuous or unspecified)."""
     import control
 
     if isinstance(sys, (control.StateSpace, control.TransferFunction)):
         dt = sys.dt
-        if dt not in (0, None) and dt is not False:
-            raise NotImplementedError(
-                f"{name} must be continuous-time (dt = 0), found dt = {dt}; "
-                "the discrete-time KYP lemma is not implemented")
+        return dt if _is_discrete_dt(dt) else None
+    return None
+
+
+def _from_control(sys: Any, name: str, allow_discrete: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    import control
+
+    dt = _control_dt(sys)
+    if dt is not None and not allow_discrete:
+        raise _discrete_refused(name, dt)
     if isinstance(sys, control.TransferFunction):
         for i in range(sys.noutputs):
             for j in range(sys.ninputs):
@@ -344,7 +403,8 @@ def _from_control(sys: Any, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarr
     raise TypeError(f"{name}: unsupported type {type(sys).__name__}")
 
 
-def as_statespace_data(sys: Any, name: str = "sys", *, square: bool = False) -> StateSpaceData:
+def as_statespace_data(sys: Any, name: str = "sys", *, square: bool = False, dt: Any = None,
+                       allow_discrete: bool = False) -> StateSpaceData:
     """Coerce ``sys`` into a validated :class:`StateSpaceData`.
 
     Parameters
@@ -355,28 +415,51 @@ def as_statespace_data(sys: Any, name: str = "sys", *, square: bool = False) -> 
         The argument name used in error messages.
     square : bool
         If True, require as many inputs as outputs.
+    dt : float or True, optional
+        The sample period of a discrete-time ``sys`` given as matrices. For a
+        python-control object or a :class:`StateSpaceData` it must agree with
+        the object's own ``dt``.
+    allow_discrete : bool
+        Whether the caller accepts discrete-time systems (default False: they
+        raise ``NotImplementedError``).
 
     Raises
     ------
     TypeError, ValueError, NotImplementedError
         For unsupported types, bad entries or shapes, improper transfer
-        functions, non-square systems (if ``square``) and discrete time.
+        functions, non-square systems (if ``square``), a ``dt`` that
+        contradicts the system's, and discrete time where it is not supported.
 
     Examples
     --------
     >>> d = as_statespace_data(([[-1.0]], [[1.0]], [[2.0]]))
     >>> d.D
     array([[0.]])
+    >>> as_statespace_data(([[0.5]], [[1.0]], [[1.0]], [[1.0]]), dt=0.1, allow_discrete=True).dt
+    0.1
     """
+    if dt is not None:
+        dt = as_sample_period(dt, "dt")
     if isinstance(sys, StateSpaceData):
         A, B, C, D = sys.A, sys.B, sys.C, sys.D
+        own = sys.dt if sys.is_discrete else None
     elif isinstance(sys, (tuple, list)):
         if len(sys) not in (3, 4):
             raise ValueError(f"{name} as a tuple must be (A, B, C) or (A, B, C, D), found length {len(sys)}")
         A, B, C = sys[:3]
         D = sys[3] if len(sys) == 4 else None
+        own = dt
     else:
-        A, B, C, D = _from_control(sys, name)
+        own = _control_dt(sys)
+        A, B, C, D = _from_control(sys, name, allow_discrete=True)
+        if dt is not None and own is None and getattr(sys, "dt", None) not in (None,):
+            raise ValueError(f"dt = {dt} was given, but {name} is continuous-time (dt = {sys.dt})")
+        if own is None:
+            own = dt
+    if dt is not None and own is not None and own != dt:
+        raise ValueError(f"dt = {dt} was given, but {name} has dt = {own}")
+    if own is not None and not allow_discrete:
+        raise _discrete_refused(name, own)
     A = as_square_matrix(A, f"{name}.A")
     n = A.shape[0]
     B = as_matrix(B, f"{name}.B", (n, None), rows_meaning="the state dimension")
@@ -390,7 +473,7 @@ def as_statespace_data(sys: Any, name: str = "sys", *, square: bool = False) -> 
     if square and B.shape[1] != C.shape[0]:
         raise ValueError(f"{name} must be square (as many inputs as outputs), found "
                          f"{C.shape[0]} outputs and {B.shape[1]} inputs")
-    return StateSpaceData(A, B, C, D)
+    return StateSpaceData(A, B, C, D, own)
 
 
 def as_controller(controller: Any, name: str = "controller") -> tuple[np.ndarray, np.ndarray, np.ndarray]:

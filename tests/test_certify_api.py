@@ -100,11 +100,16 @@ def test_bad_input(bad, exc, match):
         certify_pr(bad)
 
 
-def test_discrete_time_is_not_implemented():
-    with pytest.raises(NotImplementedError, match="continuous-time"):
-        certify_spr(control.ss(0.5, 1.0, 1.0, 0.0, 0.1))
-    with pytest.raises(NotImplementedError):
-        certify_pr(control.tf([1], [1, -0.5], 0.1))
+def test_discrete_time_is_certified_and_refused_where_unsupported():
+    """Discrete time is certified (tests/test_certify_discrete.py); the continuous-only tools refuse it."""
+    c = certify_spr(control.ss(0.5, 1.0, 1.0, 0.0, 0.1))          # strictly proper: never discrete SPR
+    assert c.verdict is Verdict.REFUTED and c.reason == "strictly_proper" and c.verify()
+    c = certify_pr(control.tf([1], [1, -0.5], 0.1))
+    assert c.verdict is Verdict.REFUTED and c.verify()
+    from lmispr.certify import frequency_sweep, hermitian_part, spr_margin
+    for fn in (spr_margin, frequency_sweep, lambda g: hermitian_part(g, [1.0])):
+        with pytest.raises(NotImplementedError, match="continuous-time .* found dt = 0.1; discrete-time systems"):
+            fn(control.tf([1], [1, -0.5], 0.1))
 
 
 def test_bad_keywords():

@@ -73,8 +73,8 @@ def test_transfer_functions():
 
 def test_discrete_time_and_dimension_errors():
     sys = control.ss(A_ct, B, C, D)
-    with pytest.raises(NotImplementedError):
-        certify_pr(control.sample_system(sys, 1, method="bilinear"))
+    sysd = control.sample_system(sys, 1, method="bilinear")     # passive for ispassive: PR here too
+    assert certify_pr(sysd).verdict is Verdict.CERTIFIED
     with pytest.raises(ValueError, match="square"):
         certify_pr(control.ss(A_ct, B, np.array([[-1, 2], [0, 1]]), np.array([[1.5], [1]])))
 

@@ -34,6 +34,13 @@ realization of an SPR transfer matrix (the reduction in
 :mod:`lmispr.certify.reduction` needs no minimality), and ``P`` is always the
 KYP matrix of the realization in ``cert.system``; no minimal part is taken.
 
+**Discrete time** (``dt > 0``): ``A`` Schur stable and
+``G(e^{j theta}) + G(e^{j theta})^H > 0`` on the whole unit circle, with the
+discrete KYP certificate ``[[A'PA - P, A'PB - C'], [B'PA - C, B'PB - (D +
+D')]] < 0``, ``P > 0`` (``<= 0`` for PR); see :mod:`lmispr.certify.discrete`
+(the Cayley map to continuous time, whose verdicts are re-checked on the
+discrete data) and :mod:`lmispr.certify.discrete_check`.
+
 ``certify_pr`` certifies the existence of ``P > 0`` with the non-strict KYP
 inequality, i.e. a passive realization with storage ``x' P x``. For a
 Hurwitz ``A`` this is ``G(jw) + G(jw)^H >= 0`` for all ``w`` (decided by the
@@ -95,6 +102,8 @@ from .analysis import DEFAULTS as _EXACT_DEFAULTS
 from .analysis import AxisTest, merge_tolerances
 from .check import check_kyp_certificate, check_refutation
 from .conditions import necessary_conditions
+from .discrete import discrete_precheck, from_continuous
+from .discrete_check import check_discrete_kyp_certificate, check_discrete_refutation
 from .lmi import check_solver, solve_kyp_lmi
 from .reduction import feedthrough_split, symmetric_correction
 from .riccati import pr_riccati, spr_riccati
@@ -318,6 +327,8 @@ class Certificate:
         True
         """
         s = self.system
+        if s.is_discrete:
+            return self._verify_discrete(rtol, pr_rtol)
         if self.verdict is Verdict.CERTIFIED:
             if self.P is None:
                 return False
@@ -330,6 +341,19 @@ class Certificate:
         if self.verdict is Verdict.REFUTED:
             return check_refutation(self.system, self.evidence, self.strict,
                                     {k: self._tol(k, None) for k in _HAM_KEYS})
+        return False
+
+    def _verify_discrete(self, rtol: float | None, pr_rtol: float | None) -> bool:
+        """:meth:`verify` for a discrete-time system (:mod:`lmispr.certify.discrete_check`)."""
+        s = self.system
+        if self.verdict is Verdict.CERTIFIED:
+            if self.P is None:
+                return False
+            return bool(check_discrete_kyp_certificate(s.A, s.B, s.C, s.D, self.P, strict=self.strict,
+                                                       rtol=self._tol("rtol", rtol),
+                                                       pr_rtol=self._tol("pr_rtol", pr_rtol)).ok)
+        if self.verdict is Verdict.REFUTED:
+            return check_discrete_refutation(s, self.evidence, self.strict, {k: self._tol(k, None) for k in _HAM_KEYS})
         return False
 
     def to_dict(self) -> dict[str, Any]:
@@ -350,7 +374,8 @@ class Certificate:
             "strict": bool(self.strict),
             "method": self.method,
             "system": {"A": _to_json(s.A), "B": _to_json(s.B), "C": _to_json(s.C), "D": _to_json(s.D),
-                       "n": int(s.nstates), "m": int(s.ninputs)},
+                       "n": int(s.nstates), "m": int(s.ninputs),
+                       "dt": (True if s.dt is True else float(s.dt)) if s.is_discrete else None},
             "P": None if self.P is None else _to_json(self.P),
             "margins": _to_json(self.margins),
             "evidence": _to_json(self.evidence),
@@ -370,7 +395,7 @@ class Certificate:
         D = np.asarray(sd["D"], dtype=float).reshape(m, m)
         P = None if d.get("P") is None else np.asarray(d["P"], dtype=float).reshape(n, n)
         return cls(verdict=Verdict(d["verdict"]), strict=bool(d["strict"]), method=str(d["method"]),
-                   system=StateSpaceData(A, B, C, D), P=P, margins=_from_json(dict(d.get("margins", {}))),
+                   system=StateSpaceData(A, B, C, D, sd.get("dt")), P=P, margins=_from_json(dict(d.get("margins", {}))),
                    evidence=_from_json(dict(d.get("evidence", {}))), solver=_from_json(dict(d.get("solver", {}))),
                    tolerances=_from_json(dict(d.get("tolerances", {}))), seconds=float(d.get("seconds", 0.0)))
 
@@ -378,6 +403,8 @@ class Certificate:
         extra = ""
         if self.verdict is Verdict.REFUTED and "omega" in self.evidence:
             extra = f", omega={self.evidence['omega']:.6g}"
+        if self.system.is_discrete:
+            extra += f", dt={self.system.dt}"
         return (f"Certificate(verdict={self.verdict.value!r}, strict={self.strict}, method={self.method!r}, "
                 f"n={self.system.nstates}, m={self.system.ninputs}, reason={self.reason!r}{extra}, "
                 f"solver={self.solver.get('name')!r}, seconds={self.seconds:.3g})")
@@ -463,8 +490,23 @@ def _lmi(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: 
     return Verdict.INCONCLUSIVE, None, margins, ev, info
 
 
+def _certify_discrete(data: StateSpaceData, strict: bool, method: str, solver: Any, solver_options: Any,
+                      time_limit: float | None, lmi_max_states: int | None, tols: dict[str, float],
+                      t0: float) -> Certificate:
+    """Discrete time: closed-form steps, then the continuous certifier on the Cayley image
+    (:mod:`lmispr.certify.discrete`), whose verdict is re-checked on the discrete data."""
+    step, image = discrete_precheck(data, strict, tols)
+    if step is None:
+        c = _certify(image.continuous, strict, method, solver, solver_options, time_limit, lmi_max_states, tols)
+        step = from_continuous(data, image, strict, tols, verdict=c.verdict.value, P=c.P, evidence=c.evidence,
+                               solver=c.solver, margins=c.margins)
+    return _make(Verdict(step.verdict), strict, method, data, t0, P=step.P, margins=step.margins,
+                 evidence=step.evidence, solver=step.solver, tols=tols)
+
+
 def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: Any,
-             time_limit: float | None, lmi_max_states: int | None, tolerances: Mapping[str, Any]) -> Certificate:
+             time_limit: float | None, lmi_max_states: int | None, tolerances: Mapping[str, Any],
+             dt: Any = None) -> Certificate:
     t0 = time.perf_counter()
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, found {method!r}")
@@ -474,7 +516,9 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
         raise TypeError(f"solver_options must be a dict of solver keywords, found {type(solver_options).__name__}")
     if solver is not None:
         check_solver(solver)
-    data = as_statespace_data(sys, "sys", square=True)
+    data = as_statespace_data(sys, "sys", square=True, dt=dt, allow_discrete=True)
+    if data.is_discrete:
+        return _certify_discrete(data, strict, method, solver, solver_options, time_limit, lmi_max_states, tols, t0)
     ht = {k: tols[k] for k in _HAM_KEYS}
     if method == "sweep":
         sw = sweep_test(data, strict=strict, **ht)
@@ -532,7 +576,7 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
     return _make(v, strict, method, data, t0, P=P2, margins=mg, evidence=ev2, solver=info, tols=tols)
 
 
-def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
+def certify_spr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any = None,
                 solver_options: Mapping[str, Any] | None = None, time_limit: float | None = 600.0,
                 lmi_max_states: int | None = 200, **tolerances: float) -> Certificate:
     """Certify or refute strict positive realness, with a checkable witness.
@@ -541,7 +585,9 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
     ----------
     sys : control.StateSpace, control.TransferFunction or tuple
         ``(A, B, C)`` (meaning ``D = 0``) or ``(A, B, C, D)``; square
-        (SISO or MIMO), continuous time.
+        (SISO or MIMO); continuous time, or discrete time (a python-control
+        object with ``dt > 0``, or matrices with ``dt=``; see
+        :mod:`lmispr.certify.discrete`).
     method : {"auto", "hamiltonian", "lmi", "sweep"}
         ``"auto"`` (default): the exact imaginary-axis test of
         :mod:`lmispr.certify.exact` decides; a KYP matrix is then built from a
@@ -551,7 +597,12 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
         :func:`lmispr.certify.lmi.solve_kyp_lmi` (margin maximised), the check, and a
         frequency sweep for evidence when no certificate is found.
         ``"sweep"``: necessary conditions and a frequency sweep; it can only
-        refute.
+        refute. In discrete time each method runs on the Cayley image and
+        its verdict is re-checked on the discrete data.
+    dt : float or True, optional
+        The sample period when ``sys`` is given as matrices of a
+        discrete-time system (True: discrete, period unspecified). It must
+        agree with the ``dt`` of a python-control object.
     solver : str or sequence of str, optional
         cvxpy solver(s) for the LMI: default ``("CLARABEL", "SCS")``. Names
         are checked against ``cvxpy.installed_solvers()``.
@@ -576,9 +627,8 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
     ------
     TypeError, ValueError
         Bad input (NaN or Inf entries, non-square, inconsistent shapes,
-        improper transfer functions, unknown method, solver or tolerance).
-    NotImplementedError
-        Discrete-time systems.
+        improper transfer functions, unknown method, solver or tolerance, a
+        ``dt`` that contradicts the system's).
 
     Examples
     --------
@@ -594,11 +644,21 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
     ('refuted', 'hermitian_part_not_positive_definite', 0.0)
     >>> certify_spr(control.tf([1], [1, -2])).reason
     'not_hurwitz'
+
+    Discrete time: SPR needs ``G(e^{j theta}) + G^H > 0`` on the whole unit
+    circle, so a strictly proper system never is:
+
+    >>> c = certify_spr(control.tf([1, 0.2], [1, -0.5], 0.01))       # (z + 0.2)/(z - 0.5)
+    >>> c.verdict.value, c.verify(), c.P.shape
+    ('certified', True, (1, 1))
+    >>> c = certify_spr(([[0.5]], [[1.0]], [[1.0]]), dt=0.01)        # 1/(z - 0.5)
+    >>> c.verdict.value, c.reason, c.verify()
+    ('refuted', 'strictly_proper', True)
     """
-    return _certify(sys, True, method, solver, solver_options, time_limit, lmi_max_states, tolerances)
+    return _certify(sys, True, method, solver, solver_options, time_limit, lmi_max_states, tolerances, dt)
 
 
-def certify_pr(sys: Any, method: str = "auto", *, solver: Any = None,
+def certify_pr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any = None,
                solver_options: Mapping[str, Any] | None = None, time_limit: float | None = 600.0,
                lmi_max_states: int | None = 200, **tolerances: float) -> Certificate:
     """Certify or refute (non-strict) positive realness, with a checkable witness.
@@ -619,5 +679,7 @@ def certify_pr(sys: Any, method: str = "auto", *, solver: Any = None,
     ('certified', 'CLARABEL')
     >>> certify_pr(control.tf([1, -1], [1, 1])).verdict.value
     'refuted'
+    >>> certify_pr(control.tf([1, 1], [1, 0], 0.1)).verdict.value       # (z + 1)/z: lossless at z = -1
+    'certified'
     """
-    return _certify(sys, False, method, solver, solver_options, time_limit, lmi_max_states, tolerances)
+    return _certify(sys, False, method, solver, solver_options, time_limit, lmi_max_states, tolerances, dt)
