@@ -19,6 +19,8 @@ from .certify import hermitian_part as hermitian_part
 from .certify import spr_margin as spr_margin
 from .design.result import DesignResult as DesignResult
 from .design.result import NotApplicable as NotApplicable
+from .discretize import Discretization as Discretization
+from .discretize import discretize as discretize
 from .h2 import H2Gradient as H2Gradient
 from .h2 import closed_loop as closed_loop
 from .h2 import h2_norm as h2_norm
@@ -30,6 +32,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Certificate",
     "DesignResult",
+    "Discretization",
     "GeneralizedPlant",
     "H2Gradient",
     "NotApplicable",
@@ -37,6 +40,7 @@ __all__ = [
     "certify_pr",
     "certify_spr",
     "closed_loop",
+    "discretize",
     "h2_norm",
     "h2_norm_and_gradient",
     "hermitian_part",
