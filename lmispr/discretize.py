@@ -14,8 +14,12 @@ Schur stable and ``G_d(e^{j theta}) + G_d^H > 0`` on the whole unit circle)?
     Tustin plus the smallest feedthrough ``delta I`` for which
     :func:`~lmispr.certify_spr` issues a verified certificate, tried on the
     ladder ``delta = g 10^-k`` (``k = 9, 8, ..., 1``; ``g`` the largest
-    gain of ``G_d`` on a grid of the circle). Because the Tustin image is
-    PR, ``G_d + delta I`` has ``G_d + G_d^H >= 2 delta I`` everywhere.
+    gain of ``G_d`` on a grid of the circle), by the exact (Riccati) route
+    without the LMI fallback unless ``certify`` says otherwise. Because
+    the Tustin image is PR, ``G_d + delta I`` has ``G_d + G_d^H >= 2 delta
+    I`` everywhere. Rungs below ``-min lambda_min(G_d + G_d^H) / 2`` on the
+    grid are skipped (they cannot be SPR): a controller that is not PR
+    gets the smallest rung above its deficit, and usually stays refuted.
 ``"gbt"`` (``alpha`` in ``(1/2, 1]``) and ``"backward-euler"`` (``alpha = 1``)
     The generalized bilinear map ``s = (z - 1) / (dt (alpha z + 1 - alpha))``
     maps the unit circle onto the circle through ``s = 0`` and
@@ -44,10 +48,13 @@ Schur stable and ``G_d(e^{j theta}) + G_d^H > 0`` on the whole unit circle)?
     never SPR -- or PR, unless it is zero; the mean of ``G_d`` over the
     circle is ``D_d``).
 ``"spr"``
-    The recommended SPR-preserving map, :data:`SPR_METHOD`
-    (``"tustin-feedthrough"``: it keeps Tustin's accuracy, and the
-    sampled-data study in the README shows its ``J2`` and stability range
-    are those of Tustin, while ``gbt`` with ``alpha = 1`` costs more).
+    The recommended SPR-preserving map, :data:`SPR_METHOD` =
+    ``"backward-euler"``: SPR by the theorem above for every SPR design
+    (no search, no tuning), and on the study's designs it keeps the
+    sampled loop stable to longer periods than Tustin plus feedthrough on
+    every design (README, "Sampled data"); Tustin plus feedthrough keeps
+    Tustin's ``J2`` and is the better choice for ``J2`` on some two-link
+    designs, so both are reported there.
 
 Every method returns a :class:`Discretization` holding the discrete controller,
 its ``certify_spr`` certificate and the settings.
@@ -72,7 +79,7 @@ __all__ = ["METHODS", "SPR_METHOD", "Discretization", "discretize"]
 METHODS = ("tustin", "tustin-feedthrough", "gbt", "backward-euler", "zoh", "spr")
 
 #: The map that :func:`discretize` uses for ``method="spr"``.
-SPR_METHOD = "tustin-feedthrough"
+SPR_METHOD = "backward-euler"
 
 #: The feedthrough ladder of ``"tustin-feedthrough"``: ``delta = g * 10**-k``.
 _LADDER = tuple(10.0 ** -k for k in range(9, 0, -1))
@@ -159,11 +166,12 @@ def _sample(c: StateSpaceData, dt: float, method: str, alpha: float | None, w0: 
     return StateSpaceData(*mats, dt)
 
 
-def _circle_gain(d: StateSpaceData, n_grid: int = 64) -> float:
-    """The largest ``||G_d(e^{j theta})||`` on a grid of ``[0, pi]`` (a scale for the feedthrough)."""
+def _circle_gain(d: StateSpaceData, n_grid: int = 64) -> tuple[float, float]:
+    """The largest ``||G_d||`` and the smallest ``lambda_min(G_d + G_d^H)`` on a grid of ``[0, pi]``."""
     th = np.linspace(0.0, math.pi, n_grid)
     G = d.freqresp(th / (1.0 if d.dt is True else float(d.dt)))
-    return float(np.max(np.linalg.norm(G, ord=2, axis=(1, 2))))
+    lam = np.linalg.eigvalsh(G + np.conj(np.swapaxes(G, 1, 2)))[:, 0]
+    return float(np.max(np.linalg.norm(G, ord=2, axis=(1, 2)))), float(np.min(lam))
 
 
 def _with_feedthrough(d: StateSpaceData, delta: float) -> StateSpaceData:
@@ -218,11 +226,12 @@ def discretize(G: Any, dt: float, method: str = "spr", *, alpha: float | None = 
     >>> G = control.tf([1.0], [1.0, 1.0])                 # 1/(s + 1): SPR, strictly proper
     >>> discretize(G, 0.01, "tustin").verdict             # G_d(-1) = 0: PR, not SPR
     'refuted'
-    >>> d = discretize(G, 0.01)                            # Tustin plus the smallest certified feedthrough
+    >>> d = discretize(G, 0.01, "tustin-feedthrough")      # Tustin plus the smallest certified feedthrough
     >>> d.verdict, d.certificate.verify(), bool(0 < d.feedthrough < 1e-6)
     ('certified', True, True)
-    >>> discretize(G, 0.01, "backward-euler").verdict      # alpha = 1 > 1/2: SPR by the theorem
-    'certified'
+    >>> d = discretize(G, 0.01)                            # "spr": backward Euler, SPR by the theorem
+    >>> d.method, d.verdict, d.certificate.verify()
+    ('backward-euler', 'certified', True)
     >>> discretize(G, 0.01, "zoh").certificate.reason      # D_d = 0
     'strictly_proper'
     """
@@ -261,16 +270,19 @@ def discretize(G: Any, dt: float, method: str = "spr", *, alpha: float | None = 
     delta = 0.0
     cert = None
     if name == "tustin-feedthrough" and (feedthrough is not None or certify is False):
-        g = max(_circle_gain(d), float(np.finfo(float).tiny))
+        g = max(_circle_gain(d)[0], float(np.finfo(float).tiny))
         delta = float(feedthrough) if feedthrough is not None else _LADDER[0] * g
         d = _with_feedthrough(d, delta)
         details.update(gain=g, ladder=[])
         if certify is not False:
             cert = certify_spr((d.A, d.B, d.C, d.D), dt=dt, **kw)
     elif name == "tustin-feedthrough":
-        g = max(_circle_gain(d), float(np.finfo(float).tiny))
-        details.update(gain=g, ladder=[])
-        for f in _LADDER:
+        g, lam = _circle_gain(d)
+        g = max(g, float(np.finfo(float).tiny))
+        details.update(gain=g, grid_min_lambda=lam, ladder=[])
+        kw.setdefault("method", "hamiltonian")
+        rungs = [f for f in _LADDER if 2.0 * f * g > -lam] or [_LADDER[-1]]
+        for f in rungs:
             cand = _with_feedthrough(d, f * g)
             cert = certify_spr((cand.A, cand.B, cand.C, cand.D), dt=dt, **kw)
             details["ladder"].append({"delta": f * g, "verdict": cert.verdict.value})
@@ -278,7 +290,7 @@ def discretize(G: Any, dt: float, method: str = "spr", *, alpha: float | None = 
                 d, delta = cand, f * g
                 break
         else:
-            d, delta = cand, _LADDER[-1] * g
+            d, delta = cand, rungs[-1] * g
     elif certify is not False:
         cert = certify_spr((d.A, d.B, d.C, d.D), dt=dt, **kw)
     details["seconds"] = time.perf_counter() - t0

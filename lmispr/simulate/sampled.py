@@ -297,7 +297,7 @@ def _first_failure(ok: Callable[[float], bool], grid: np.ndarray, rtol: float) -
 
 
 def sample_period_limits(plant: GeneralizedPlant, controller: Any, Kp: Any = None, *, method: str = "spr",
-                         dt_lo: float = 1e-5, dt_hi: float = 0.1, points_per_octave: int = 2,
+                         dt_lo: float = 1e-5, dt_hi: float = 1.0, points_per_octave: int = 2,
                          rtol: float = 0.01, J2_tol: float = 0.05,
                          report_periods: tuple[float, ...] = (1e-3, 2e-3, 5e-3)) -> SamplePeriodLimits:
     """``dt_max_stable`` and ``dt_max_5pct`` of a continuous design under a discretisation.
@@ -317,10 +317,10 @@ def sample_period_limits(plant: GeneralizedPlant, controller: Any, Kp: Any = Non
         The continuous controller ``(Ac, Bc, Cc)``.
     Kp : float or array_like, optional
     method : str
-        The :func:`lmispr.discretize` method (default ``"spr"``). Discretised
-        with ``certify=False`` semantics: the verdict is not needed here
-        (``"spr"`` and ``"tustin-feedthrough"`` use Tustin plus ``1e-9 g``
-        during the scan; see the module docstring of :mod:`lmispr.discretize`).
+        The :func:`lmispr.discretize` method (default ``"spr"``), used with
+        ``certify=False``: the verdict is not needed for the scan
+        (``"tustin-feedthrough"`` then uses Tustin plus ``1e-9 g``, the
+        first rung of its ladder).
     dt_lo, dt_hi : float
         The scan range (s).
     points_per_octave : int
@@ -341,7 +341,7 @@ def sample_period_limits(plant: GeneralizedPlant, controller: Any, Kp: Any = Non
     >>> from lmispr.simulate.sampled import sample_period_limits
     >>> lim = sample_period_limits(lmispr.plants.single_link(), ([[-67.5816]], [[1.0]], [[147.0903]]), 2.1565)
     >>> bool(lim.dt_max_5pct < lim.dt_max_stable), lim.method
-    (True, 'tustin-feedthrough')
+    (True, 'backward-euler')
     """
     dt_lo = as_real_number(dt_lo, "dt_lo", positive=True)
     dt_hi = as_real_number(dt_hi, "dt_hi", positive=True)
