@@ -173,7 +173,8 @@ def _toy_mimo_plant() -> GeneralizedPlant:
 def test_approximation_gramian_objective_matches_frequency_grid(weight, which):
     from baselines.lqg import h2_optimal
 
-    from lmispr.design.convex_ritz import _ApproxObjective, _as_reference
+    from lmispr.design.convex_ritz.approx_objective import ApproxObjective as _ApproxObjective
+    from lmispr.design.convex_ritz.approx_objective import as_reference as _as_reference
 
     plant = lmispr.plants.pinned_beam(example=1) if which == "beam1" else _toy_mimo_plant()
     ref = _as_reference(h2_optimal(plant, certify=False), plant)
@@ -201,7 +202,8 @@ def test_approximation_weighted_objective_is_the_second_order_model_of_J2():
     # a scaled Ritz controller, whose weighted norm is the QP objective minus its value at G = 0
     from baselines.lqg import h2_optimal
 
-    from lmispr.design.convex_ritz import _ApproxObjective, _as_reference
+    from lmispr.design.convex_ritz.approx_objective import ApproxObjective as _ApproxObjective
+    from lmispr.design.convex_ritz.approx_objective import as_reference as _as_reference
 
     plant = lmispr.plants.pinned_beam(example=2)
     sol = h2_optimal(plant, certify=False)

@@ -8,6 +8,8 @@ from numpy.testing import assert_allclose
 
 import lmispr
 from lmispr.design import sqp
+from lmispr.design.sqp import bounds as sqp_bounds
+from lmispr.design.sqp import driver as sqp_driver
 from lmispr.design.result import DesignResult, NotApplicable
 from lmispr.design.sqp import (
     PENALTY,
@@ -76,14 +78,14 @@ def test_optimize_decreases_j2_and_records_history():
 def test_unstable_evaluation_gives_finite_penalty_with_gradient():
     plant = toy_arm(1)
     par = ThirdOrderParameterization(m=1, has_kp=True)
-    obj = sqp._Objective(plant, par, np.ones(par.size))
+    obj = sqp_driver._Objective(plant, par, np.ones(par.size))
     good = par.pack(a=8.0, b=40.0, c=60.0, k1=1.0, k2=3.0, k3=100.0, Kp=2.0)
     f, g, J2 = obj.evaluate(good)
     assert np.isfinite(J2) and np.all(np.isfinite(g))
     # A huge gain with slow poles destabilises nothing (SPR + passive), so force instability through
     # a non-SPR controller evaluated by a plain parameterization of negative feedback gain.
     bad = RitzParameterization(N=1, m=1, has_kp=True)
-    obj2 = sqp._Objective(plant, bad, np.ones(bad.size))
+    obj2 = sqp_driver._Objective(plant, bad, np.ones(bad.size))
     x_ok = bad.pack(a=5.0, h=[3.0], Kp=2.0)
     obj2.evaluate(x_ok)
     x_bad = bad.pack(a=5.0, h=[-50.0], Kp=2.0)
@@ -215,7 +217,7 @@ def test_controller_poles_stay_in_the_frequency_band():
     x = np.array(r.info["x"])
     assert all(lo - 1e-12 <= v <= hi + 1e-12 for v, (lo, hi) in zip(x, box) if lo is not None)
     w = np.abs(np.linalg.eigvals(r.Ac))
-    w_ref = sqp._plant_scales(plant)["w_ref"]
+    w_ref = sqp_bounds.plant_scales(plant)["w_ref"]
     assert np.all(w < 3e4 * w_ref) and np.all(w > 1e-4 * w_ref / 3)
 
 
