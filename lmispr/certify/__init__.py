@@ -21,7 +21,12 @@ The package, one concept per module, each importing only the ones below it:
   and the exact reduction to a definite feedthrough;
 * :mod:`~lmispr.certify.realization`: exact balancing and scaling, hidden
   modes, minimal realizations;
-* :mod:`~lmispr.certify.frequency`: fast evaluation of ``G(j w)``.
+* :mod:`~lmispr.certify.frequency`: fast evaluation of ``G(j w)``;
+* :mod:`~lmispr.certify.indices`: the passivity indices ``nu`` and ``rho``
+  with certificates (above :mod:`~lmispr.certify.api`);
+* :mod:`~lmispr.certify.discrete`, :mod:`~lmispr.certify.cayley`,
+  :mod:`~lmispr.certify.discrete_check`: discrete time (the Cayley map, its
+  exact KYP congruence, the discrete checks).
 
 Input coercion stays in :mod:`lmispr.systems`.
 """
@@ -34,6 +39,9 @@ from .api import Verdict as Verdict
 from .api import certify_pr as certify_pr
 from .api import certify_spr as certify_spr
 from .api import map_solver_status as map_solver_status
+from .indices import PassivityIndex as PassivityIndex
+from .indices import input_feedforward_index as input_feedforward_index
+from .indices import output_feedback_index as output_feedback_index
 from .margin import spr_margin as spr_margin
 from .sweep import FrequencySweep as FrequencySweep
 from .sweep import frequency_sweep as frequency_sweep
@@ -52,4 +60,7 @@ __all__ = [
     "map_solver_status",
     "DEFAULT_TOLERANCES",
     "METHODS",
+    "PassivityIndex",
+    "input_feedforward_index",
+    "output_feedback_index",
 ]

@@ -1,0 +1,544 @@
+"""Passivity indices with certificates: input feedforward ``nu`` and output feedback ``rho``.
+
+For a square ``G`` (continuous or discrete time):
+
+* ``nu`` is the largest number with ``G + G^H >= 2 nu I`` on the imaginary axis
+  (unit circle) and a storage function: ``G - nu I`` is positive real
+  (``u'y >= dV/dt + nu u'u``);
+* ``rho`` is the largest number with ``G + G^H >= 2 rho G^H G`` and a storage
+  function: by the loop transformation ``v = u - rho y`` this is positive
+  realness of ``H = G (I - rho G)^-1`` (``u'y >= dV/dt + rho y'y``), with the
+  realization ``(A + rho B E C, B (I + rho E D), E C, E D)``,
+  ``E = (I - rho D)^-1`` (well posed when ``I - rho D`` is invertible; its
+  stability is part of positive realness).
+
+Both are found by bisection on the exact PR test (:func:`lmispr.certify.exact.pr_test`,
+in discrete time on the Cayley image, which has the same indices), and
+reported with a CERTIFIED :class:`~lmispr.certify.Certificate` of ``G - nu I``
+(``H``) at the reported value and a REFUTED one just above it, both checked by
+``verify()``. Nothing here inverts ``G`` or needs ``D != 0``: the indices of
+strictly proper systems and of systems with zeros on the imaginary axis
+(where ``G^-1`` does not exist) come out like any other (MATLAB's
+``getPassiveIndex`` needs ``D + D' > 0`` for the output index).
+
+**Marginally stable continuous systems** (eigenvalues on the imaginary axis,
+such as undamped structures). The realization is split by an ordered real
+Schur form and a Sylvester equation into ``G = G_s + G_0``, with ``G_s`` Hurwitz
+(and the feedthrough) and ``G_0`` holding the imaginary-axis poles.
+``G - nu I`` is PR exactly when ``G_0`` is lossless PR -- its poles simple with
+Hermitian positive semidefinite residues -- and ``G_s - nu I`` is PR, since
+``G_0 + G_0^H = 0`` on the axis away from the poles. So ``nu(G) = nu(G_s)``,
+certified by ``P = T' diag(P_s, P_0) T`` (``P_0`` the lossless storage, from
+``P_0 A_0 + A_0' P_0 = 0``, ``P_0 B_0 = C_0'``), or ``nu = -inf`` when a residue
+is not Hermitian PSD (near such a pole ``lambda_min(G + G^H)`` is unbounded
+below; the refutation is shown at ``nu = -1000 g``). For ``rho`` the
+transformed ``H`` is Hurwitz for ``rho < 0`` in the cases of interest and is
+tested directly; ``rho > 0`` makes a lossless pole unstable.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..systems import StateSpaceData, as_real_number, as_statespace_data, symmetrize
+from .api import Certificate, Verdict, certify_pr, certify_spr
+from .cayley import cayley_image
+from .check import check_kyp_certificate
+from .exact import pr_test, spr_test
+
+__all__ = ["PassivityIndex", "input_feedforward_index", "output_feedback_index", "AxisSplit", "axis_split"]
+
+_EXACT_KEYS = ("tol", "hurwitz_tol", "axis_tol", "feedthrough_tol")
+
+
+@dataclass(frozen=True, eq=False)
+class PassivityIndex:
+    """A passivity index with the certificates that bracket it.
+
+    Attributes
+    ----------
+    kind : {"input_feedforward", "output_feedback"}
+    value : float
+        The certified value: ``certificate`` proves the index is at least
+        this (``-inf`` when no value is PR).
+    upper : float
+        A refuted value just above: ``refutation`` proves the index is below
+        it (``value < index <= upper``; ``upper - value`` is the resolution).
+    certificate : Certificate or None
+        ``certify_pr`` (or an SPR certificate) of the transformed system at
+        ``value``; CERTIFIED and ``verify()`` holds.
+    refutation : Certificate or None
+        The REFUTED certificate of the transformed system at ``upper``.
+    reason : str
+        ``"bisection"``, ``"lossless_axis_part"`` (marginal systems),
+        ``"axis_residue_not_hermitian_psd"`` (``nu = -inf``, proved by the
+        residue), ``"no_pr_shift"`` / ``"no_pr_loop_transformation"`` (no
+        value was PR down to ``upper``, refuted there: reported as ``-inf``),
+        ``"every_gain_passive"``.
+    evaluations : int
+        Exact tests run by the bisection.
+    seconds : float
+    details : dict
+        The bracket, the scale ``g``, and for marginal systems the axis
+        poles and their residues.
+    """
+
+    kind: str
+    value: float
+    upper: float
+    certificate: Certificate | None
+    refutation: Certificate | None
+    reason: str
+    evaluations: int = 0
+    seconds: float = 0.0
+    details: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def verified(self) -> bool:
+        """Whether the stored certificate and refutation both pass ``verify()`` (those that exist)."""
+        ok = self.certificate is None or (self.certificate.verdict is Verdict.CERTIFIED and self.certificate.verify())
+        return bool(ok and (self.refutation is None or (self.refutation.verdict is Verdict.REFUTED
+                                                        and self.refutation.verify())))
+
+    def __repr__(self) -> str:
+        return (f"PassivityIndex(kind={self.kind!r}, value={self.value:.6g}, upper={self.upper:.6g}, "
+                f"reason={self.reason!r})")
+
+
+# ------------------------------------------------------------------------------------- transforms
+def _shifted(d: StateSpaceData, nu: float) -> StateSpaceData:
+    return StateSpaceData(d.A, d.B, d.C, d.D - nu * np.eye(d.ninputs), d.dt)
+
+
+def _loop_transformed(d: StateSpaceData, rho: float) -> StateSpaceData | None:
+    """``H = G (I - rho G)^-1``; None when ``I - rho D`` is (numerically) singular."""
+    m = d.ninputs
+    M = np.eye(m) - rho * d.D
+    if np.linalg.cond(M) > 1e12:
+        return None
+    E = np.linalg.inv(M)
+    EC, ED = E @ d.C, E @ d.D
+    return StateSpaceData(d.A + rho * d.B @ EC, d.B @ (np.eye(m) + rho * ED), EC, ED, d.dt)
+
+
+def _pr_holds(d: StateSpaceData, tols: Mapping[str, float]) -> bool | None:
+    """The exact PR verdict (no certificate): continuous, or the Cayley image of a discrete system.
+
+    The strict test (Hamiltonian eigenvalues only) is tried first: SPR implies PR, and a strict
+    failure with a resolvable negative witness (``rho < -tol``) or an eigenvalue in the open right
+    half-plane is a PR failure too; only the remaining cases (touching, limit conditions) need the
+    non-strict test, which also scans a grid.
+    """
+    ht = {k: tols[k] for k in _EXACT_KEYS if k in tols}
+    if d.is_discrete:
+        try:
+            d = cayley_image(d).continuous
+        except ValueError:
+            return None
+    r = spr_test(d, **ht)
+    if r.holds is True:
+        return True
+    tol = float(ht.get("tol", 1e-9))
+    ev = r.evidence
+    if r.reason == "hermitian_part_not_positive_definite" and float(ev.get("rho", 0.0)) < -tol:
+        return False
+    if r.reason == "not_hurwitz" and float(ev.get("eigenvalue_real", 0.0)) > -float(ev.get("real_part_threshold", 0.0)):
+        return False
+    return pr_test(d, **ht).holds
+
+
+# --------------------------------------------------------------------------------- the axis split
+@dataclass(frozen=True)
+class AxisSplit:
+    """``G = G_s + G_0``: the Hurwitz part and the imaginary-axis part of a continuous realization.
+
+    ``psi`` maps the state to the split coordinates (``xi = psi x``);
+    ``stable = (A_s, B_s, C_s, D)`` and ``axis = (A_0, B_0, C_0, 0)``.
+    ``poles`` are the axis poles with ``Im >= 0``, ``residues`` their
+    residue matrices ``lim (s - p) G_0(s)``, and ``lossless`` whether every
+    pole is simple with a Hermitian PSD residue.
+    """
+
+    stable: StateSpaceData
+    axis: StateSpaceData
+    psi: np.ndarray
+    poles: tuple[complex, ...]
+    residues: tuple[np.ndarray, ...]
+    lossless: bool
+    worst_residue: float
+
+
+def _residues(A0: np.ndarray, B0: np.ndarray, C0: np.ndarray, rtol: float) -> tuple[list, list, bool, float]:
+    lam, V = np.linalg.eig(A0)
+    if np.linalg.cond(V) > 1e10:
+        return [], [], False, -math.inf                 # defective: a multiple pole on the axis
+    W = np.linalg.inv(V)
+    poles: list[complex] = []
+    res: list[np.ndarray] = []
+    for i in np.argsort(-lam.imag):
+        if lam[i].imag < -1e-12 * max(1.0, abs(lam[i])):
+            continue
+        K = np.outer(C0 @ V[:, i], W[i] @ B0)
+        for j, p in enumerate(poles):                   # a repeated pole with independent eigenvectors
+            if abs(p - lam[i]) <= 1e-8 * max(1.0, abs(p)):
+                res[j] = res[j] + K
+                break
+        else:
+            poles.append(complex(lam[i]))
+            res.append(K)
+    worst = math.inf
+    for K in res:
+        nK = max(float(np.linalg.norm(K, 2)), 1e-300)
+        asym = float(np.linalg.norm(K - K.conj().T, 2)) / nK
+        low = float(np.linalg.eigvalsh(0.5 * (K + K.conj().T))[0]) / nK
+        worst = min(worst, low - asym)
+    return poles, res, bool(worst >= -rtol), worst
+
+
+def axis_split(sys: Any, *, axis_rtol: float = 1e-8, residue_rtol: float = 1e-8) -> AxisSplit | None:
+    """Split a continuous realization into its Hurwitz part and its imaginary-axis part.
+
+    Eigenvalues with ``|Re lambda| <= axis_rtol |lambda| + 1e-12 ||A||`` are on the axis. None
+    when there are none (or an eigenvalue is in the open right half-plane).
+
+    Examples
+    --------
+    >>> import control
+    >>> s = axis_split(control.tf([2.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0]))   # 1/(s + 1) + s/(s^2 + 1)
+    >>> s.stable.nstates, s.axis.nstates, s.lossless, [round(abs(p), 9) for p in s.poles]
+    (1, 2, True, [1.0])
+    >>> axis_split(control.tf([1.0, 0.0, 2.0], [1.0, 1.0, 1.0, 1.0])).lossless   # residue 1/(2j - 2) at s = j
+    False
+    """
+    d = as_statespace_data(sys, "sys", square=True)
+    A = d.A
+    n = A.shape[0]
+    if n == 0:
+        return None
+    nA = max(float(np.linalg.norm(A, 1)), 1e-300)
+    lam = np.linalg.eigvals(A)
+    on = np.abs(lam.real) <= axis_rtol * np.abs(lam) + 1e-12 * nA
+    if np.any(lam.real[~on] > 0) or not np.any(on):
+        return None
+    T, Z, k = sla.schur(A, output="real",
+                        sort=lambda re, im: re < -(axis_rtol * math.hypot(re, im) + 1e-12 * nA))
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = sla.solve_sylvester(T11, -T22, -T12) if k else np.zeros((0, n - k))
+    S_inv = np.eye(n)
+    S_inv[:k, k:] = -X
+    psi = S_inv @ Z.T
+    Bx, Cx = psi @ d.B, d.C @ Z @ np.block([[np.eye(k), X], [np.zeros((n - k, k)), np.eye(n - k)]])
+    stable = StateSpaceData(T11.copy(), Bx[:k], Cx[:, :k], d.D.copy())
+    axis = StateSpaceData(T22.copy(), Bx[k:], Cx[:, k:], np.zeros_like(d.D))
+    poles, res, lossless, worst = _residues(T22, Bx[k:], Cx[:, k:], residue_rtol)
+    return AxisSplit(stable, axis, psi, tuple(poles), tuple(res), lossless, float(worst))
+
+
+def _lossless_storage(ax: StateSpaceData) -> np.ndarray | None:
+    """``P_0 = P_0'`` with ``P_0 A_0 + A_0' P_0 = 0`` and ``P_0 B_0 = C_0'`` (least squares), if ``P_0 > 0``."""
+    A0, B0, C0 = ax.A, ax.B, ax.C
+    n, m = B0.shape
+    iu = np.triu_indices(n)
+    cols = []
+    for i, j in zip(*iu):
+        E = np.zeros((n, n))
+        E[i, j] = E[j, i] = 1.0
+        cols.append(np.concatenate([(E @ A0 + A0.T @ E).ravel(), (E @ B0).ravel()]))
+    M = np.array(cols).T
+    rhs = np.concatenate([np.zeros(n * n), C0.T.ravel()])
+    p, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+    P = np.zeros((n, n))
+    P[iu] = p
+    P = symmetrize(P + np.triu(P, 1).T)
+    if not np.linalg.eigvalsh(P)[0] > 1e-12 * max(float(np.linalg.norm(P, 2)), 1e-300):
+        return None
+    return P
+
+
+def _split_certificate(d: StateSpaceData, split: AxisSplit, nu: float, tols: Mapping[str, float],
+                       ) -> Certificate | None:
+    """A PR certificate of ``G - nu I`` from ``P_s`` (of ``G_s - nu I``) and the lossless ``P_0``."""
+    t0 = time.perf_counter()
+    P0 = _lossless_storage(split.axis)
+    if P0 is None:
+        return None
+    k = split.stable.nstates
+    if k:
+        cs = certify_pr(_shifted(split.stable, nu), **tols)
+        if cs.verdict is not Verdict.CERTIFIED:
+            return None
+        Ps = np.asarray(cs.P)
+    else:
+        Ps = np.zeros((0, 0))
+    Pxi = sla.block_diag(Ps, P0)
+    P = symmetrize(split.psi.T @ Pxi @ split.psi)
+    g = _shifted(d, nu)
+    chk = check_kyp_certificate(g.A, g.B, g.C, g.D, P, strict=False, pr_rtol=float(tols.get("pr_rtol", 1e-7)))
+    if not chk.ok:
+        return None
+    return Certificate(verdict=Verdict.CERTIFIED, strict=False, method="indices:axis-split", system=g, P=P,
+                       margins=dict(chk.margins), evidence={"reason": "pr", "lossless_part_states": split.axis.nstates},
+                       solver={"name": "riccati+lossless", "status": "verified"}, tolerances=dict(tols),
+                       seconds=time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------------------------ bisection
+def _grid_values(d: StateSpaceData, n_grid: int = 200) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """``(max gain, min lambda_min(G + G^H), frequencies, G values)`` on a grid of the axis or circle."""
+    if d.is_discrete:
+        h = 1.0 if d.dt is True else float(d.dt)
+        w = np.linspace(0.0, math.pi, n_grid) / h
+    else:
+        lam = np.abs(np.linalg.eigvals(d.A)) if d.nstates else np.ones(1)
+        lo, hi = max(float(lam.min()) * 1e-2, 1e-6), max(float(lam.max()) * 1e2, 1.0)
+        w = np.concatenate([[0.0], np.logspace(math.log10(lo), math.log10(hi), n_grid)])
+    with np.errstate(all="ignore"):
+        G = d.freqresp(w)
+    ok = np.all(np.isfinite(G), axis=(1, 2))
+    G, w = G[ok], w[ok]
+    gain = float(np.max(np.linalg.norm(G, ord=2, axis=(1, 2)))) if len(w) else 1.0
+    lam = float(np.min(np.linalg.eigvalsh(G + np.conj(np.swapaxes(G, 1, 2)))[:, 0])) if len(w) else 0.0
+    return max(gain, np.finfo(float).tiny), lam, w, G
+
+
+def _bisect(test: Callable[[float], bool | None], lo: float, hi: float, width: float) -> tuple[float, float, int]:
+    """Shrink ``[lo, hi]`` (``test(lo)`` True, ``test(hi)`` not True) to ``width``."""
+    n = 0
+    while hi - lo > width:
+        mid = 0.5 * (lo + hi)
+        n += 1
+        if test(mid) is True:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi, n
+
+
+def _search(test: Callable[[float], bool | None], x0: float, step: float, max_doublings: int = 24
+            ) -> tuple[float | None, float, int]:
+    """A bracket ``(lo, hi)`` with ``test(lo)`` True and ``test(hi)`` not, by doubling steps from ``x0``.
+
+    ``lo`` is None when no point down to ``x0 - step 2^max_doublings`` holds (the index is
+    reported as ``-inf``: none was found down to there); ``hi`` is then the lowest point tried. ``hi`` is ``inf`` when every point up to
+    ``x0 + step 2^max_doublings`` holds.
+    """
+    n = 1
+    if test(x0) is True:
+        lo = x0
+        for _ in range(max_doublings):
+            n += 1
+            if test(lo + step) is not True:
+                return lo, lo + step, n
+            lo, step = lo + step, 2.0 * step
+        return lo, math.inf, n
+    hi = x0
+    for _ in range(max_doublings):
+        n += 1
+        if test(hi - step) is True:
+            return hi - step, hi, n
+        hi, step = hi - step, 2.0 * step
+    return None, hi, n
+
+
+def _certify_at(T: StateSpaceData, tols: Mapping[str, float]) -> Certificate:
+    """An SPR certificate when there is one (it certifies PR too), else ``certify_pr``."""
+    c = certify_spr(T, **tols)
+    if c.verdict is Verdict.CERTIFIED and c.verify():
+        return c
+    return certify_pr(T, **tols)
+
+
+def _finish(kind: str, make: Callable[[float], StateSpaceData | None], lo: float, hi: float, width: float,
+            tols: Mapping[str, float], certify: Callable[[StateSpaceData, float], Certificate | None], n: int,
+            t0: float, details: dict[str, Any], reason: str = "bisection") -> PassivityIndex:
+    """Certify at ``lo`` and refute at ``hi``, stepping outwards a few times when a verdict is missing."""
+    cert = ref = None
+    for _ in range(6):
+        T = make(lo)
+        cert = certify(T, lo) if T is not None else None
+        if cert is not None and cert.verdict is Verdict.CERTIFIED and cert.verify():
+            break
+        lo -= 4.0 * width
+        cert = None
+    for _ in range(6):
+        T = make(hi)
+        ref = certify_pr(T, **tols) if T is not None else None
+        if ref is not None and ref.verdict is Verdict.REFUTED and ref.verify():
+            break
+        hi += 4.0 * width
+        ref = None
+    details.update(width=width)
+    return PassivityIndex(kind, float(lo) if cert is not None else -math.inf, float(hi) if ref is not None
+                          else math.inf, cert, ref, reason, n, time.perf_counter() - t0, details)
+
+
+def _prepare(sys: Any, dt: Any, rtol: Any, tolerances: Mapping[str, Any]) -> tuple[StateSpaceData, float, dict]:
+    d = as_statespace_data(sys, "sys", square=True, dt=dt, allow_discrete=True)
+    rtol = as_real_number(rtol, "rtol", positive=True)
+    return d, rtol, dict(tolerances)
+
+
+def input_feedforward_index(sys: Any, *, dt: Any = None, rtol: float = 1e-7, **tolerances: float) -> PassivityIndex:
+    """The input-feedforward passivity index ``nu`` with a certificate and a refutation.
+
+    ``nu`` is the largest number for which ``G - nu I`` is positive real
+    (``G + G^H >= 2 nu I``, with a storage function). Found by bisection on
+    the exact PR test to ``rtol`` times the largest gain ``g`` of ``G`` on a
+    grid; see the module docstring for marginally stable systems.
+
+    Parameters
+    ----------
+    sys : control.StateSpace, control.TransferFunction or tuple
+        Square; continuous or discrete time (``dt=`` for matrices).
+    dt : float, optional
+    rtol : float
+        The resolution ``upper - value`` relative to ``g`` (default 1e-7).
+    **tolerances
+        Tolerances of :func:`lmispr.certify_pr`.
+
+    Returns
+    -------
+    PassivityIndex
+        ``value`` is ``-inf`` for an unstable ``G``.
+
+    Examples
+    --------
+    >>> import control
+    >>> from lmispr.certify.indices import input_feedforward_index
+    >>> r = input_feedforward_index(control.tf([1, 1, 5, 0.1], [1, 2, 3, 4]))   # python-control's example
+    >>> round(r.value, 5), r.verified                                        # min Re g = g(0) = 0.025
+    (0.025, True)
+    """
+    t0 = time.perf_counter()
+    d, rtol, tols = _prepare(sys, dt, rtol, tolerances)
+    split = None if d.is_discrete else axis_split(d)
+    work = split.stable if split is not None and split.stable.nstates else d
+    gain, lam, _, _ = _grid_values(d if split is None else work)
+    width = rtol * gain
+    details: dict[str, Any] = {"gain": gain}
+    if split is not None:
+        details.update(axis_poles=[complex(p) for p in split.poles], worst_residue=split.worst_residue)
+        if not split.lossless:
+            return _minus_infinity(d, split, gain, tols, t0, details)
+        if not split.stable.nstates:     # G = lossless + D: nu = lambda_min(D + D') / 2 exactly
+            nu = 0.5 * float(np.linalg.eigvalsh(d.D + d.D.T)[0])
+            width = rtol * max(float(np.linalg.norm(d.D, 2)), 1.0)
+            return _finish("input_feedforward", lambda x: _shifted(d, x), nu, nu + width, width, tols,
+                           lambda T, x: _split_certificate(d, split, x, tols), 0, t0, details,
+                           "lossless_axis_part")
+    test = (lambda x: _pr_holds(_shifted(work, x), tols))
+    # nu <= lambda_min(G + G^H) / 2 anywhere, in particular at infinity (or theta = pi): D + D'
+    cap = 0.5 * min(lam, float(np.linalg.eigvalsh(d.D + d.D.T)[0]))
+    lo, hi, n1 = _search(test, min(0.0, cap), 0.1 * gain)
+    if lo is None:
+        ref = certify_pr(_shifted(d, hi), **tols)
+        return PassivityIndex("input_feedforward", -math.inf, hi, None, ref, "no_pr_shift", n1,
+                              time.perf_counter() - t0, details)
+    hi = min(hi, cap + width)
+    lo, hi, n2 = _bisect(test, lo, hi, width)
+    n0 = 0
+    if split is None:
+        certify = lambda T, x: _certify_at(T, tols)  # noqa: E731
+        reason = "bisection"
+    else:
+        certify = lambda T, x: _split_certificate(d, split, x, tols)  # noqa: E731
+        reason = "lossless_axis_part"
+    return _finish("input_feedforward", lambda x: _shifted(d, x), lo, hi, width, tols, certify, n0 + n1 + n2, t0,
+                   details, reason)
+
+
+def _minus_infinity(d: StateSpaceData, split: AxisSplit, gain: float, tols: Mapping[str, float], t0: float,
+                    details: dict[str, Any]) -> PassivityIndex:
+    """``nu = -inf``: an axis pole whose residue is not Hermitian PSD; refuted at ``nu = -1000 g``."""
+    nu = -1e3 * gain
+    i = int(np.argmin([float(np.linalg.eigvalsh(0.5 * (K + K.conj().T))[0])
+                       - float(np.linalg.norm(K - K.conj().T, 2)) for K in split.residues]))
+    p, K = split.poles[i], split.residues[i]
+    T = _shifted(d, nu)
+    ref = None
+    skew = max(float(np.linalg.norm(K - K.conj().T, 2)), float(np.linalg.norm(K, 2)))
+    for f in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6):         # approach the pole until G + G^H - 2 nu I fails
+        w = abs(p.imag) + f * skew / abs(nu)
+        ev = {"reason": "hermitian_part_negative", "omega": w, "pole": [p.real, p.imag],
+              "residue_eigenvalues": np.linalg.eigvals(K).tolist()}
+        c = Certificate(verdict=Verdict.REFUTED, strict=False, method="indices:residue", system=T, evidence=ev,
+                        solver={"name": None, "status": "residue"}, tolerances={**dict(tols)})
+        if c.verify():
+            ref = c
+            break
+    details.update(residue_pole=[p.real, p.imag], residue=K.tolist())
+    return PassivityIndex("input_feedforward", -math.inf, nu if ref is not None else math.inf, None, ref,
+                          "axis_residue_not_hermitian_psd", 0, time.perf_counter() - t0, details)
+
+
+def output_feedback_index(sys: Any, *, dt: Any = None, rtol: float = 1e-7, **tolerances: float) -> PassivityIndex:
+    """The output-feedback passivity index ``rho`` with a certificate and a refutation.
+
+    ``rho`` is the largest number for which ``H = G (I - rho G)^-1`` (the loop
+    transformation ``v = u - rho y``) is positive real, i.e.
+    ``G + G^H >= 2 rho G^H G`` with a storage function; it is the largest
+    gain that can be fed back *positively* around ``G`` leaving it passive.
+    Found by bisection on the exact PR test of ``H``, to ``rtol`` times
+    ``1 / g`` (``g`` the largest gain of ``G`` on a grid). No inverse of
+    ``G`` is used, so ``D = 0`` and zeros on the imaginary axis are fine.
+
+    Parameters
+    ----------
+    sys : control.StateSpace, control.TransferFunction or tuple
+        Square; continuous or discrete time (``dt=`` for matrices).
+    dt : float, optional
+    rtol : float
+        The resolution ``upper - value`` relative to ``1 / g`` (default 1e-7).
+    **tolerances
+        Tolerances of :func:`lmispr.certify_pr`.
+
+    Returns
+    -------
+    PassivityIndex
+
+    Examples
+    --------
+    >>> import control
+    >>> from lmispr.certify.indices import output_feedback_index
+    >>> r = output_feedback_index(control.tf([1, 0], [1, 0.2, 1]))    # a zero at s = 0 and D = 0
+    >>> round(r.value, 6), round(r.upper, 6), r.verified              # H(0.2) = s / (s^2 + 1), lossless
+    (0.2, 0.2, True)
+    """
+    t0 = time.perf_counter()
+    d, rtol, tols = _prepare(sys, dt, rtol, tolerances)
+    gain = _grid_values(d)[0]
+    width = rtol / gain
+    details: dict[str, Any] = {"gain": gain}
+    make = lambda x: _loop_transformed(d, x)  # noqa: E731
+
+    def test(x: float) -> bool | None:
+        T = make(x)
+        return None if T is None else _pr_holds(T, tols)
+
+    split = None if d.is_discrete else axis_split(d)
+    if split is not None and split.lossless and min(float(np.linalg.norm(K, 2)) for K in split.residues) > 0:
+        # a lossless pole makes G^H G unbounded while G + G^H stays bounded: rho <= 0; and rho = 0
+        # exactly when G itself is PR (the axis-split certificate at nu = 0)
+        details.update(axis_poles=[complex(p) for p in split.poles])
+        c0 = _split_certificate(d, split, 0.0, tols)
+        if c0 is not None:
+            return _finish("output_feedback", make, 0.0, width, width, tols, lambda T, x: c0 if x == 0.0 else None,
+                           0, t0, details, "lossless_axis_part")
+    lo, hi, n1 = _search(test, 0.0, 0.1 / gain)
+    n0 = 0
+    if lo is None:
+        ref = certify_pr(make(hi), **tols) if make(hi) is not None else None
+        return PassivityIndex("output_feedback", -math.inf, hi, None, ref, "no_pr_loop_transformation", n1,
+                              time.perf_counter() - t0, details)
+    if not math.isfinite(hi):
+        return PassivityIndex("output_feedback", math.inf, math.inf, None, None, "every_gain_passive", n1,
+                              time.perf_counter() - t0, details)
+    lo, hi, n2 = _bisect(test, lo, hi, width)
+    return _finish("output_feedback", make, lo, hi, width, tols, lambda T, x: _certify_at(T, tols), n0 + n1 + n2,
+                   t0, details)

@@ -1,0 +1,152 @@
+"""Passivity indices: against python-control, dense frequency references, and exact special cases."""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from lmispr.certify import Verdict, certify_pr
+from lmispr.certify.indices import axis_split, input_feedforward_index, output_feedback_index
+
+SEED = 20240621
+PC_SYS = control.tf([1, 1, 5, 0.1], [1, 2, 3, 4])        # python-control's test system (passivity_test.py)
+
+try:
+    import cvxopt  # noqa: F401
+    HAVE_CVXOPT = True
+except ImportError:  # pragma: no cover
+    HAVE_CVXOPT = False
+
+
+def freq(sys, w, dt=None):
+    A, B, C, D = (np.asarray(X, float) for X in (sys.A, sys.B, sys.C, sys.D))
+    z = np.exp(1j * w * dt) if dt else 1j * w
+    return np.array([C @ np.linalg.solve(zi * np.eye(A.shape[0]) - A, B) + D for zi in z])
+
+
+def ref_nu(G):
+    """min over the grid of lambda_min(G + G^H) / 2."""
+    return float(np.min(np.linalg.eigvalsh(G + np.conj(np.swapaxes(G, 1, 2)))[:, 0])) / 2
+
+
+def ref_rho(G):
+    """min over the grid of the largest rho with G + G^H - 2 rho G^H G >= 0 (G^H G > 0 there)."""
+    out = math.inf
+    for Gk in G:
+        Phi = Gk + Gk.conj().T
+        out = min(out, float(sla.eigh(Phi, 2 * Gk.conj().T @ Gk, eigvals_only=True)[0]))
+    return out
+
+
+def _check(idx, width_factor=10):
+    assert idx.verified, idx
+    assert idx.certificate.verdict is Verdict.CERTIFIED and idx.refutation.verdict is Verdict.REFUTED
+    assert idx.value < idx.upper <= idx.value + width_factor * idx.details["width"] + 1e-15
+
+
+def test_python_control_continuous_example():
+    nu, rho = input_feedforward_index(PC_SYS), output_feedback_index(PC_SYS)
+    _check(nu), _check(rho)
+    w = np.concatenate([[0.0], np.logspace(-3, 3, 20001)])
+    G = freq(control.tf2ss(PC_SYS), w)
+    assert abs(nu.value - ref_nu(G)) < 1e-6
+    assert abs(rho.value - ref_rho(G)) < 1e-5
+    if HAVE_CVXOPT:
+        from control import passivity
+
+        assert abs(nu.value - passivity.get_input_ff_index(PC_SYS)) < 1e-5
+        assert abs(rho.value - passivity.get_output_fb_index(PC_SYS)) < 1e-5
+
+
+def test_python_control_discrete_example():
+    sysd = control.sample_system(PC_SYS, 0.1)              # ZOH, as in python-control's test
+    nu, rho = input_feedforward_index(sysd), output_feedback_index(sysd)
+    _check(nu), _check(rho)
+    assert nu.certificate.system.is_discrete and rho.refutation.system.dt == 0.1
+    w = np.linspace(0.0, np.pi / 0.1, 20001)
+    G = freq(control.ss(sysd), w, dt=0.1)
+    assert abs(nu.value - ref_nu(G)) < 1e-6
+    assert abs(rho.value - ref_rho(G)) < 1e-5
+    if HAVE_CVXOPT:
+        from control import passivity
+
+        assert abs(nu.value - passivity.get_input_ff_index(sysd)) < 1e-5
+        assert abs(rho.value - passivity.get_output_fb_index(sysd)) < 1e-4
+
+
+def test_output_index_with_a_zero_on_the_axis_and_no_feedthrough():
+    """s/(s^2 + 0.2 s + 1): rho = 0.2, where H = s/(s^2 + 1) is lossless (G^-1 does not exist at s = 0)."""
+    g = control.tf([1, 0], [1, 0.2, 1])
+    rho = output_feedback_index(g)
+    _check(rho)
+    assert abs(rho.value - 0.2) < 1e-6 and abs(rho.upper - 0.2) < 1e-6
+    H = control.feedback(g, 0.2, sign=1)                   # positive feedback by rho
+    w = np.array([0.3, 0.9, 2.0])
+    np.testing.assert_allclose(freq(control.ss(H), w)[:, 0, 0], 1j * w / (1 - w ** 2), rtol=1e-10)
+    lossless = certify_pr(H)
+    assert lossless.verdict is Verdict.CERTIFIED and lossless.verify()
+    nu = input_feedforward_index(g)                       # min Re g = 0 at s = 0
+    _check(nu)
+    assert nu.value <= 0 < nu.upper and nu.upper - nu.value < 1e-5
+
+
+@pytest.mark.parametrize("kind", ["spr", "resonance"])
+def test_mimo_strictly_proper_against_the_dense_reference(kind):
+    """D = 0, MIMO: SPR by construction (nu = 0, rho > 0) and with a lossy resonance that breaks PR."""
+    from test_certify_corpus import resonance_violation, spr_by_construction
+
+    rng = np.random.default_rng(SEED)
+    mats = spr_by_construction(rng, 5, 2, "zero")
+    if kind == "resonance":
+        mats = resonance_violation(rng, mats, 1.5, zeta=0.1, depth=1.5)
+    sys = control.ss(*mats)
+    nu, rho = input_feedforward_index(sys), output_feedback_index(sys)
+    _check(nu)
+    w = np.concatenate([[0.0], np.logspace(-3, 3, 8001)])
+    G = freq(sys, w)
+    assert nu.value <= 1e-12 and abs(nu.value - min(ref_nu(G), 0.0)) < 1e-5 * np.abs(G).max()
+    if kind == "spr":
+        _check(rho)
+        assert rho.value > 0 and abs(rho.value - ref_rho(G)) < 1e-3 * abs(ref_rho(G))
+    else:
+        assert rho.refutation is not None and rho.refutation.verify()
+        if rho.certificate is not None:
+            _check(rho)
+            assert rho.value < 0 and rho.value <= ref_rho(G) + 1e-9
+
+
+def test_marginal_lossless_and_non_hermitian_residues():
+    # s/(s^2 + 1) + 0.3: lossless plus a feedthrough: nu = 0.3 exactly, rho = 0 (a lossless pole)
+    g = control.tf([0.3, 1, 0.3], [1, 0, 1])
+    s = axis_split(g)
+    assert s.lossless and s.stable.nstates == 0
+    nu, rho = input_feedforward_index(g), output_feedback_index(g)
+    assert nu.verified and nu.value == pytest.approx(0.3, abs=1e-12) and nu.reason == "lossless_axis_part"
+    assert rho.verified and rho.value == 0.0 and rho.upper > 0
+    # a non-collocated undamped mode: residue c b' / 2 with c not parallel to b: nu = -inf
+    A = np.array([[0.0, 1.0], [-4.0, 0.0]])
+    B = np.array([[0.0, 0.0], [1.0, 0.3]])
+    C = np.array([[0.0, 1.0], [0.0, -0.2]])
+    nu2 = input_feedforward_index((A, B, C, np.eye(2)))
+    assert nu2.value == -math.inf and nu2.reason == "axis_residue_not_hermitian_psd"
+    assert nu2.refutation is not None and nu2.refutation.verify() and nu2.upper <= -100
+
+
+def test_discrete_indices_equal_those_of_the_tustin_image():
+    """The bilinear map keeps the values on the circle, so the indices of a Tustin image are the continuous ones."""
+    dt = 0.05
+    d = control.sample_system(PC_SYS, dt, method="bilinear")
+    for fn in (input_feedforward_index, output_feedback_index):
+        c, dd = fn(PC_SYS), fn(d)
+        assert dd.verified and abs(dd.value - c.value) < 1e-5, (fn.__name__, c, dd)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="rtol must be positive"):
+        input_feedforward_index(PC_SYS, rtol=0.0)
+    with pytest.raises(ValueError, match="square"):
+        output_feedback_index(control.ss([[-1.0]], [[1.0]], [[1.0], [2.0]], [[0.0], [0.0]]))
