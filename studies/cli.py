@@ -2,34 +2,41 @@
 
 Sub-commands::
 
-    lmispr study [--plants P ...] [--methods M ...] [--out results/] [--quick]
-                 [--jobs N] [--dask-scheduler ADDRESS] [--seed S]
-    lmispr certify results/controllers/<plant>__<method>.json [--rtol 1e-6]
+    lmispr study [--config study.toml] [--plants P ...] [--methods M ...] [--out results/] [--quick]
+                 [--jobs N] [--dask-scheduler ADDRESS] [--seed S] [--timeout S]
+    lmispr certify FILE [--pr] [--method M] [--json OUT] [--plant PLANT_FILE] [--rtol 1e-6]
+    lmispr design PLANT --method M [--set key=value ...] --out controller.json [--quick] [--seed S]
     lmispr list
 
 ``python -m studies [options]`` is ``lmispr study [options]``; it also
 accepts the sub-commands (``python -m studies certify FILE``).
 
+A plant is a registered id (``lmispr list``), an id with constructor
+arguments (``single-link:n_modes=4,mu=0.6``, ``beam1-50``) or a plant file
+(``.json``, ``.npz``, ``.mat``); see :mod:`lmispr.io` for the file formats.
+
 Exit codes: ``study`` returns 0 when the study ran (failed jobs are reported
-in the ranking with verdict ``error``; ``--strict`` makes them exit 1);
-``certify`` returns 0 only when the controller is CERTIFIED SPR, the
-certificate passes its independent check, and the stored J2 matches the one
-recomputed from the plant file, and 1 otherwise; usage errors return 2.
+in the ranking with verdict ``error``; ``--strict`` makes them exit 1) and
+2 on a bad command line or configuration. ``certify`` returns 0 certified,
+1 refuted, 3 inconclusive and 2 bad input (:mod:`studies.recheck`);
+``design`` the same for its design's verdict, and 4 when the method failed
+(:mod:`studies.one_design`).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
+
+from .recheck import EXIT_BAD_INPUT, certify_file
 
 __all__ = ["build_parser", "main", "main_module", "certify_file"]
 
-_SUBCOMMANDS = ("study", "certify", "list")
+_SUBCOMMANDS = ("study", "certify", "design", "list")
 
 
 class _TqdmHandler(logging.Handler):
@@ -45,11 +52,26 @@ class _TqdmHandler(logging.Handler):
 
 
 def _names(values: Sequence[str] | None) -> list[str] | None:
+    """Space- or comma-separated ids; ``key=value`` pieces after an ``id:`` stay with it.
+
+    Examples
+    --------
+    >>> _names(["beam1,single-link:n_modes=4,mu=0.6", "beam2"])
+    ['beam1', 'single-link:n_modes=4,mu=0.6', 'beam2']
+    """
     if not values:
         return None
     out: list[str] = []
     for v in values:
-        out += [x.strip() for x in v.split(",") if x.strip()]
+        open_args = False
+        for x in (x.strip() for x in v.split(",")):
+            if not x:
+                continue
+            if open_args and "=" in x and ":" not in x.partition("=")[0]:
+                out[-1] += "," + x
+                continue
+            out.append(x)
+            open_args = ":" in x
     return out
 
 
@@ -83,30 +105,32 @@ def _positive_float(text: str) -> float:
     return v
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``lmispr``.
+def _assignment(text: str) -> tuple[str, object]:
+    from .registry import parse_assignments
 
-    Examples
-    --------
-    >>> a = build_parser().parse_args(["study", "--plants", "beam1,beam2", "--quick", "--jobs", "2"])
-    >>> a.command, a.plants, a.quick, a.jobs
-    ('study', ['beam1,beam2'], True, 2)
-    """
+    try:
+        ((k, v),) = parse_assignments(text).items()
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return k, v
+
+
+def _study_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     from .registry import REGISTRY
-
-    p = argparse.ArgumentParser(prog="lmispr", description="Design and certification of strictly positive real "
-                                "(SPR) controllers for flexible robots and structures.")
-    sub = p.add_subparsers(dest="command", metavar="{study,certify,list}")
 
     s = sub.add_parser("study", help="rank every registered method on every plant",
                        description="Run the comparative study: every registered design method on every plant, "
                        "ranked by closed-loop J2, with SPR certificates, tip-mass robustness, tables, figures "
                        "and report.md. Methods whose code is not available yet are skipped with a log line.")
+    s.add_argument("--config", default=None, metavar="TOML",
+                   help="a study configuration (plants, methods and their options, robustness, output, jobs, "
+                   "time limit); a path, or a shipped example: default, user-plant. The options below override it")
     s.add_argument("--plants", nargs="+", metavar="PLANT",
-                   help=f"plant ids (space- or comma-separated; default all: {', '.join(REGISTRY.plants)})")
+                   help=f"plant ids (space- or comma-separated; default all: {', '.join(REGISTRY.plants)}); "
+                   "an id may carry arguments (single-link:n_modes=4,mu=0.6, beam1-50) or be a plant file")
     s.add_argument("--methods", nargs="+", metavar="METHOD",
                    help=f"method ids (default all registered: {', '.join(REGISTRY.methods)})")
-    s.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")
+    s.add_argument("--out", default=None, metavar="DIR", help="output directory (default: results)")
     s.add_argument("--quick", action="store_true",
                    help="fewer optimiser starts and a coarser tip-mass grid (the CI setting)")
     s.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
@@ -114,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
                    help="run the jobs on a dask.distributed scheduler, e.g. tcp://host:8786 "
                    "(needs the 'distributed' extra)")
-    s.add_argument("--seed", type=int, default=0, metavar="S", help="random seed passed to every method (default 0)")
+    s.add_argument("--seed", type=int, default=None, metavar="S", help="random seed passed to every method (default 0)")
     s.add_argument("--no-figures", action="store_true", help="skip figures/*.png")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--no-nonlinear", action="store_true",
@@ -125,18 +149,68 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--strict", action="store_true", help="exit with 1 if any job failed")
     s.add_argument("-v", "--verbose", action="store_true", help="debug logging (tracebacks on the console)")
     s.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
+    return s
 
-    c = sub.add_parser("certify", help="re-check one controllers/<plant>__<method>.json",
-                       description="Re-certify a study controller file: run certify_spr on its (Ac, Bc, Cc), "
-                       "print the verdict and margins, and recompute J2 on the plant file "
-                       "(default: ../plants/<plant>.json next to the controllers/ folder).")
-    c.add_argument("file", metavar="FILE", help="a controllers/<plant>__<method>.json file")
-    c.add_argument("--plant", default=None, metavar="PLANT_JSON", help="the plant file (default: from FILE)")
+
+def _certify_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    c = sub.add_parser("certify", help="certify the LTI system in a file (JSON, .npz, .mat)",
+                       description="Certify (or refute) strict positive realness of the LTI system in FILE: "
+                       "A, B, C, D (D optional, zero when absent) and an optional dt, in JSON, NumPy .npz or "
+                       "MATLAB .mat (variables or one struct); a study or `lmispr design` controller file "
+                       "(Ac, Bc, Cc: its stored J2 is also recomputed on its plant file); or a plant file "
+                       "(its control channel u -> y). Exit codes: 0 certified, 1 refuted, 3 inconclusive, "
+                       "2 bad input.")
+    c.add_argument("file", metavar="FILE", help="a .json, .npz or .mat file")
+    c.add_argument("--pr", action="store_true", help="positive realness (certify_pr) instead of SPR")
+    c.add_argument("--method", default="auto", choices=("auto", "hamiltonian", "lmi", "sweep"),
+                   help="the certifier's method (default auto)")
+    c.add_argument("--json", default=None, metavar="OUT", help="write the certificate (Certificate.to_dict) to OUT")
+    c.add_argument("--plant", default=None, metavar="PLANT_FILE",
+                   help="a controller's plant file, for the J2 re-check (default: from FILE)")
     c.add_argument("--rtol", type=_positive_float, default=1e-6,
                    help="relative tolerance of the J2 comparison (default 1e-6)")
+    return c
 
-    sub.add_parser("list", help="list the registered plants and methods and whether they are available")
-    p.set_defaults(_parsers={"study": s, "certify": c})
+
+def _design_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    d = sub.add_parser("design", help="design one SPR controller for one plant",
+                       description="Design one controller with METHOD for PLANT (a registered id with "
+                       "arguments, e.g. single-link:n_modes=4,mu=0.6 or beam1-50, or a plant file .json/.npz/.mat "
+                       "with A, B1, B2, C1, D12, C2, D21[, Cp]), certify it, and write it in the study's "
+                       "controller format (re-check it with `lmispr certify OUT`). Prints J2, J2/J2_H2, the order, "
+                       "the verdict and the seconds. Exit codes: 0 certified, 1 refuted, 3 inconclusive, "
+                       "2 bad input, 4 the method failed.")
+    d.add_argument("plant", metavar="PLANT", help="a plant id with optional arguments, or a plant file")
+    d.add_argument("--method", required=True, metavar="M", help="a method id (lmispr list)")
+    d.add_argument("--set", dest="options", action="append", type=_assignment, default=[], metavar="KEY=VALUE",
+                   help="a keyword argument of the design function (repeatable; values are TOML literals)")
+    d.add_argument("--out", required=True, metavar="FILE", help="the controller file (.json or .mat)")
+    d.add_argument("--quick", action="store_true", help="fewer optimiser starts")
+    d.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    d.add_argument("--timeout", type=_timeout, default=0.0, metavar="SECONDS",
+                   help="wall-time limit of the design (default 0: none)")
+    d.add_argument("--no-reference", action="store_true", help="skip the H2-optimal reference (no J2/J2_H2)")
+    return d
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``lmispr``.
+
+    Examples
+    --------
+    >>> a = build_parser().parse_args(["study", "--plants", "beam1,beam2", "--quick", "--jobs", "2"])
+    >>> a.command, a.plants, a.quick, a.jobs
+    ('study', ['beam1,beam2'], True, 2)
+    >>> build_parser().parse_args(["design", "beam1", "--method", "paper-ritz", "--set", "n_max=2",
+    ...                            "--out", "g.json"]).options
+    [('n_max', 2)]
+    """
+    p = argparse.ArgumentParser(prog="lmispr", description="Design and certification of strictly positive real "
+                                "(SPR) controllers for flexible robots and structures.")
+    sub = p.add_subparsers(dest="command", metavar="{study,certify,design,list}")
+    parsers = {"study": _study_parser(sub), "certify": _certify_parser(sub), "design": _design_parser(sub)}
+    sub.add_parser("list", help="list the registered plants and methods, the id syntax and the shipped configurations")
+    p.set_defaults(_parsers=parsers)
     return p
 
 
@@ -152,24 +226,70 @@ def _setup_logging(verbose: bool, quiet: bool) -> None:
     log.propagate = False
 
 
+def _study_selection(args: argparse.Namespace, parser: argparse.ArgumentParser):
+    """The registry, plant ids, method ids and settings of ``lmispr study`` (config, then the options)."""
+    from lmispr.io import FORMATS
+
+    from .config import ConfigError, load_config
+    from .registry import REGISTRY, Unavailable
+
+    settings: dict = {}
+    reg = REGISTRY.copy()
+    plants = methods = None
+    if args.config is not None:
+        try:
+            cfg = load_config(args.config)
+        except (OSError, ConfigError, Unavailable) as exc:
+            parser.error(f"--config: {exc}")
+        settings = cfg.run_arguments()
+        reg, plants, methods = settings.pop("registry"), settings.pop("plants"), settings.pop("methods")
+    if args.plants:
+        plants, unknown = [], []
+        for text in _names(args.plants):
+            try:
+                spec = (reg.plants[text] if text in reg.plants else reg.plant_from_file(text)
+                        if Path(text).suffix.lower() in FORMATS else reg.plant(text))
+            except KeyError:
+                unknown.append(text)
+                continue
+            except (OSError, ValueError, Unavailable) as exc:
+                parser.error(f"--plants {text}: {exc}")
+            reg.plants[spec.name] = spec
+            plants.append(spec.name)
+        if unknown:
+            parser.error(f"unknown plant(s) {', '.join(unknown)}; registered: {', '.join(REGISTRY.plants)} "
+                         f"(ids take arguments as single-link:n_modes=4 or beam1-50)")
+    if args.methods:
+        methods = _names(args.methods)
+        unknown = [n for n in methods if n not in reg.methods]
+        if unknown:
+            parser.error(f"unknown method(s) {', '.join(unknown)}; registered: {', '.join(reg.methods)}")
+    for key, value in (("out", args.out), ("jobs", args.jobs), ("seed", args.seed)):
+        if value is not None:
+            settings[key] = value
+    if args.timeout is not None:
+        settings["timeout"] = args.timeout or None
+    if args.quick:
+        settings["quick"] = True
+    if args.no_figures:
+        settings["figures"] = False
+    if args.no_nonlinear:
+        settings["nonlinear"] = False
+    settings.setdefault("out", "results")
+    return reg, plants, methods, settings
+
+
 def _cmd_study(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: Sequence[str]) -> int:
-    from .registry import REGISTRY
     from .run import run_study
 
-    plants, methods = _names(args.plants), _names(args.methods)
-    for kind, names, table in (("plant", plants, REGISTRY.plants), ("method", methods, REGISTRY.methods)):
-        unknown = [n for n in names or () if n not in table]
-        if unknown:
-            parser.error(f"unknown {kind}(s) {', '.join(unknown)}; registered: {', '.join(table)}")
-    out = Path(args.out)
+    reg, plants, methods, settings = _study_selection(args, parser)
+    out = Path(settings["out"])
     if out.exists() and not out.is_dir():
         parser.error(f"--out {out} exists and is not a directory")
     _setup_logging(args.verbose, args.quiet)
     try:
-        res = run_study(plants, methods, out, quick=args.quick, jobs=args.jobs, dask_scheduler=args.dask_scheduler,
-                        seed=args.seed, figures=not args.no_figures, progress=not args.no_progress,
-                        nonlinear=not args.no_nonlinear, command="lmispr " + " ".join(argv),
-                        **({} if args.timeout is None else {"timeout": args.timeout or None}))
+        res = run_study(plants, methods, registry=reg, dask_scheduler=args.dask_scheduler,
+                        progress=not args.no_progress, command="lmispr " + " ".join(argv), **settings)
     except (ValueError, RuntimeError) as exc:
         print(f"lmispr study: error: {exc}", file=sys.stderr)
         return 1
@@ -179,135 +299,56 @@ def _cmd_study(args: argparse.Namespace, parser: argparse.ArgumentParser, argv: 
     return 1 if (args.strict and n_err) else 0
 
 
-def certify_file(path: str | Path, plant_file: str | Path | None = None, rtol: float = 1e-6,
-                 stream: Any = None) -> int:
-    """Re-check one study controller file; the body of ``lmispr certify``.
-
-    Parameters
-    ----------
-    path : path
-        ``controllers/<plant>__<method>.json``.
-    plant_file : path, optional
-        The plant JSON (default: the file's ``plant_file`` entry,
-        ``../plants/<plant>.json``, relative to ``path``).
-    rtol : float
-        Relative tolerance for the stored against the recomputed J2.
-    stream : file, optional
-        Where to print (default stdout).
-
-    Returns
-    -------
-    int
-        0 if the controller is certified (and passes the certificate's
-        independent ``verify()``) and J2 matches, 1 otherwise.
-
-    Raises
-    ------
-    FileNotFoundError, ValueError
-        If a file is missing or malformed.
-    """
-    import numpy as np
-
-    import lmispr
-    from lmispr.plant import GeneralizedPlant
-
-    out = stream if stream is not None else sys.stdout
-    path = Path(path)
-    with open(path, encoding="utf-8") as fh:
-        try:
-            rec = json.load(fh)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path} is not valid JSON: {exc}") from None
-    missing = [k for k in ("Ac", "Bc", "Cc", "J2") if k not in rec]
-    if missing:
-        raise ValueError(f"{path} is not a controller file: missing the keys {missing}")
-    if plant_file is None:
-        rel = rec.get("plant_file") or f"../plants/{rec.get('plant') or path.stem.split('__')[0]}.json"
-        plant_file = (path.parent / rel).resolve()
-    plant_file = Path(plant_file)
-    with open(plant_file, encoding="utf-8") as fh:
-        plant = GeneralizedPlant.from_dict(json.load(fh))
-    m, p = plant.m, plant.p
-    nc = int(rec.get("order", len(rec["Ac"])))
-    Ac = np.asarray(rec["Ac"], float).reshape(nc, nc)
-    Bc = np.asarray(rec["Bc"], float).reshape(nc, p)
-    Cc = np.asarray(rec["Cc"], float).reshape(m, nc)
-    Kp = rec.get("Kp")
-
-    print(f"controller: {path}", file=out)
-    print(f"  method {rec.get('method', '?')}, plant {plant.name} ({plant_file}), order {nc}", file=out)
-    J2 = lmispr.h2_norm(plant, (Ac, Bc, Cc), Kp)
-    stored = rec["J2"]
-    stored = math.inf if stored is None else float(stored)
-    if math.isinf(J2) or math.isinf(stored):
-        j_ok = math.isinf(J2) and math.isinf(stored)
-    else:
-        j_ok = math.isclose(J2, stored, rel_tol=rtol, abs_tol=0.0)
-    print(f"  J2 recomputed {J2:.10g}, stored {stored:.10g}: {'match' if j_ok else 'MISMATCH'} (rtol {rtol:g})",
-          file=out)
-
-    certified = False
-    try:
-        from lmispr.certify import certify_spr
-    except ImportError as exc:
-        print(f"  certification unavailable in this build ({exc}): not certified", file=out)
-    else:
-        cert = certify_spr((Ac, Bc, Cc))
-        verdict = str(getattr(cert.verdict, "value", cert.verdict))
-        solver = getattr(cert, "solver", None)
-        solver = solver.get("name") if isinstance(solver, dict) else solver
-        print(f"  verdict: {verdict} (method {getattr(cert, 'method', '?')}, solver {solver}); "
-              f"stored verdict: {rec.get('verdict', '?')}", file=out)
-        reason = (getattr(cert, "evidence", None) or {}).get("reason") if verdict != "certified" else None
-        if reason:
-            print(f"  reason: {reason}", file=out)
-        margins = getattr(cert, "margins", None)
-        if isinstance(margins, dict) and margins:
-            print("  margins: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, (int, float)) else f"{k} = {v}"
-                                           for k, v in margins.items()), file=out)
-        elif margins and not isinstance(margins, dict):
-            print(f"  margins: {margins}", file=out)
-        certified = verdict == "certified"
-        if certified:
-            try:
-                ok = bool(cert.verify())
-            except Exception as exc:  # noqa: BLE001
-                ok = False
-                print(f"  independent check raised {type(exc).__name__}: {exc}", file=out)
-            print(f"  independent numpy check of the certificate: {'passed' if ok else 'FAILED'}", file=out)
-            certified = ok
-    status = 0 if (certified and j_ok) else 1
-    print(f"  result: {'OK' if status == 0 else 'FAILED'} (certified: {'yes' if certified else 'no'}, "
-          f"J2 {'matches' if j_ok else 'does not match'})", file=out)
-    return status
+def _bad_input(command: str, exc: BaseException, path: Path | None = None) -> int:
+    """Print the problem (naming ``path`` when the message does not) and return exit code 2."""
+    what = (exc.args[0] if exc.args else str(exc)) if isinstance(exc, KeyError) else str(exc)
+    if path is not None and str(path) not in what:
+        what = f"{path}: {what}"
+    print(f"lmispr {command}: error: {what}", file=sys.stderr)
+    return EXIT_BAD_INPUT
 
 
 def _cmd_certify(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     f = Path(args.file)
     if not f.is_file():
-        parser.error(f"no such controller file: {f}")
+        parser.error(f"no such file: {f}")
     try:
-        return certify_file(f, args.plant, args.rtol)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        # A malformed file is a usage error (2), not a failed certification (1).
-        what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
-        print(f"lmispr certify: error: {f}: {what}", file=sys.stderr)
-        return 2
+        return certify_file(f, args.plant, args.rtol, strict=not args.pr, method=args.method, json_out=args.json)
+    except (OSError, ValueError, KeyError, TypeError, NotImplementedError) as exc:
+        # A malformed file is a usage error (2), not a failed certification (1). The message of
+        # lmispr.io names the file; other errors get its name here.
+        return _bad_input("certify", exc, f)
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from .one_design import design_one
+    from .registry import Unavailable
+
+    try:
+        return design_one(args.plant, args.method, args.out, dict(args.options), quick=args.quick, seed=args.seed,
+                          timeout=args.timeout or None, reference=not args.no_reference)
+    except (OSError, ValueError, KeyError, TypeError, Unavailable) as exc:
+        return _bad_input("design", exc)
 
 
 def _cmd_list() -> int:
+    from .config import SHIPPED_CONFIGS, shipped_config
     from .registry import REGISTRY
 
     ok_p, bad_p = REGISTRY.available_plants()
     ok_m, bad_m = REGISTRY.available_methods()
-    print("plants:")
+    print("plants (ID, ID:key=value,..., or ID-N where shown):")
     for spec in REGISTRY.plants.values():
         state = "available" if spec.name not in bad_p else f"unavailable ({bad_p[spec.name]})"
-        print(f"  {spec.name:<20} {state}")
+        suffix = f"{spec.name}-N: {spec.suffix_argument} = N" if spec.suffix_argument else ""
+        print(f"  {spec.name:<20} {state:<10} {suffix}")
     print("methods:")
     for spec in REGISTRY.methods.values():
         state = "available" if spec.name not in bad_m else f"unavailable ({bad_m[spec.name]})"
         print(f"  {spec.name:<20} {spec.family:<9} {state}")
+    print("shipped study configurations (lmispr study --config NAME):")
+    for name, what in SHIPPED_CONFIGS.items():
+        print(f"  {name:<20} {what} ({shipped_config(name)})")
     return 0
 
 
@@ -325,6 +366,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cmd_study(args, args._parsers["study"], argv)
     if args.command == "certify":
         return _cmd_certify(args, args._parsers["certify"])
+    if args.command == "design":
+        return _cmd_design(args)
     if args.command == "list":
         return _cmd_list()
     parser.print_help()

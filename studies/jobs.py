@@ -25,8 +25,10 @@ import traceback
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterator, Mapping
 
+from lmispr.io import design_record, jsonable
+
 from .registry import MethodSpec, PlantSpec, Unavailable
-from .results import JobOutcome, certificate_dict, jsonable
+from .results import JobOutcome
 from .robustness import RobustnessSettings, tip_mass_sweep
 
 __all__ = ["DEFAULT_TIMEOUT", "Job", "JobTimeout", "certification_available", "error_outcome", "run_job", "time_limit", "timer_available"]
@@ -209,9 +211,7 @@ def _run_job(job: Job, t0: float) -> JobOutcome:
         return JobOutcome(status="error", message=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(),
                           wall_seconds=time.perf_counter() - t0, **base)
 
-    record = jsonable(result.to_dict())
-    record["J2"] = float(result.J2) if math.isfinite(result.J2) else None
-    record["certificate"] = certificate_dict(result.certificate)
+    record = design_record(result)
     if record.get("verdict") == "certified":
         # Nothing is ranked as certified unless its certificate also passes
         # the independent numpy re-check of the KYP conditions.

@@ -29,21 +29,35 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import json
+import os
+import re
+import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 __all__ = [
+    "FILE_PLANT_TARGET",
+    "FrozenDict",
     "MethodSpec",
     "PlantSpec",
     "Registry",
     "Unavailable",
     "REGISTRY",
+    "check_keywords",
     "default_registry",
+    "freeze",
+    "parse_assignments",
+    "parse_value",
     "resolve_target",
     "target_of",
 ]
 
 _FAMILIES = ("paper", "convex", "baseline")
+
+#: The constructor of a plant read from a file.
+FILE_PLANT_TARGET = "lmispr.io:load_plant"
 
 
 class Unavailable(LookupError):
@@ -142,11 +156,40 @@ def resolve_target(target: str | tuple[str, ...]) -> Callable[..., Any]:
     raise Unavailable("; ".join(reasons))
 
 
+class FrozenDict(dict):
+    """A hashable, read-only ``dict`` for a keyword value that is a table (``weights = {...}`` in TOML)."""
+
+    def __hash__(self) -> int:  # type: ignore[override]
+        return hash(tuple(sorted(self.items())))
+
+    def _readonly(self, *args: Any, **kwargs: Any) -> None:
+        raise TypeError("a registered keyword table is read-only")
+
+    __setitem__ = __delitem__ = update = pop = popitem = clear = setdefault = _readonly  # type: ignore[assignment]
+
+
+def freeze(value: Any) -> Any:
+    """A hashable version of a keyword value: lists become tuples and tables :class:`FrozenDict`.
+
+    Examples
+    --------
+    >>> freeze({"w": [1, 2], "k": 3})
+    {'k': 3, 'w': (1, 2)}
+    >>> hash(freeze({"w": [1, 2]})) == hash(freeze({"w": (1, 2)}))
+    True
+    """
+    if isinstance(value, Mapping):
+        return FrozenDict(sorted((str(k), freeze(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple)):
+        return tuple(freeze(v) for v in value)
+    return value
+
+
 def _frozen_kwargs(kwargs: Mapping[str, Any] | Iterable[tuple[str, Any]] | None) -> tuple[tuple[str, Any], ...]:
     if kwargs is None:
         return ()
     items = kwargs.items() if isinstance(kwargs, Mapping) else kwargs
-    out = tuple(sorted((str(k), v) for k, v in items))
+    out = tuple(sorted((str(k), freeze(v)) for k, v in items))
     for k, v in out:
         try:
             hash(v)
@@ -187,10 +230,26 @@ class PlantSpec:
     kwargs: tuple[tuple[str, Any], ...] = ()
     manipulator: bool = False
     description: str = ""
+    suffix_argument: str | None = None
 
     def resolve(self) -> Callable[..., Any]:
         """The constructor (raises :class:`Unavailable` if it cannot be imported)."""
         return resolve_target(self.target)
+
+    @property
+    def source_file(self) -> str | None:
+        """The plant file when the plant is read from one (:meth:`Registry.plant_from_file`), else None."""
+        return dict(self.kwargs).get("path") if self.target == FILE_PLANT_TARGET else None
+
+    @property
+    def tip_mass_note(self) -> str:
+        """Why the tip-mass sweep runs on this plant or not, for the report."""
+        if self.manipulator:
+            return "the tip-mass sweep rebuilds the plant with its constructor's tip_mass_factor"
+        if self.source_file is not None:
+            return (f"tip-mass sweep skipped: the plant was read from {self.source_file}, and the sweep needs a "
+                    f"constructor that rebuilds it with a scaled payload (register one with manipulator=True)")
+        return "tip-mass sweep not applicable: the plant's constructor has no tip_mass_factor"
 
     def build(self, **overrides: Any):
         """Build the plant with the registered keywords, updated by ``overrides``.
@@ -208,10 +267,16 @@ class PlantSpec:
         return plant
 
     def build_with_tip_mass(self, factor: float):
-        """Build the plant with ``tip_mass_factor=factor`` (manipulators only)."""
+        """Build the plant with its tip mass scaled by ``factor`` (manipulators only).
+
+        The constructor gets ``tip_mass_factor = factor`` times the
+        registered ``tip_mass_factor`` (1 unless the plant id sets one), so
+        ``factor = 1`` is always the study plant.
+        """
         if not self.manipulator:
             raise ValueError(f"plant {self.name!r} is not a manipulator; it has no tip_mass_factor")
-        return self.build(tip_mass_factor=float(factor))
+        base = float(dict(self.kwargs).get("tip_mass_factor", 1.0))
+        return self.build(tip_mass_factor=base * float(factor))
 
     @property
     def constructor_call(self) -> str:
@@ -295,11 +360,17 @@ class Registry:
 
     # -------------------------------------------------------------- register
     def register_plant(self, name: str, target: str | tuple[str, ...], *, manipulator: bool = False,
-                       description: str = "", replace: bool = False, **kwargs: Any) -> PlantSpec:
-        """Register a plant constructor by dotted path; ``kwargs`` are its study arguments."""
+                       description: str = "", replace: bool = False, suffix_argument: str | None = None,
+                       **kwargs: Any) -> PlantSpec:
+        """Register a plant constructor by dotted path; ``kwargs`` are its study arguments.
+
+        ``suffix_argument`` names the integer keyword that an id suffix
+        ``-N`` sets: with ``suffix_argument="n_modes"``, ``"beam1-50"`` is
+        ``beam1`` built with ``n_modes=50`` (see :meth:`plant`).
+        """
         if name in self.plants and not replace:
             raise ValueError(f"plant {name!r} is already registered; pass replace=True to override it")
-        spec = PlantSpec(name, target, _frozen_kwargs(kwargs), bool(manipulator), description)
+        spec = PlantSpec(name, target, _frozen_kwargs(kwargs), bool(manipulator), description, suffix_argument)
         self.plants[name] = spec
         return spec
 
@@ -337,6 +408,112 @@ class Registry:
         """A shallow copy (specifications are immutable), for tests and variants."""
         return Registry(dict(self.plants), dict(self.methods))
 
+    # ------------------------------------------------------ parameterized ids
+    def plant(self, text: str, name: str | None = None, **kwargs: Any) -> PlantSpec:
+        """The plant of a parameterized id: ``ID``, ``ID-N`` or ``ID:key=value,key=value``.
+
+        ``ID`` is a registered plant id. ``ID-N`` sets the plant's
+        ``suffix_argument`` to the integer ``N`` (``single-link-10`` is the
+        single link with ten modes, ``beam1-50`` beam 1 with fifty). After
+        a colon come constructor keywords whose values are TOML literals
+        (``4``, ``0.6``, ``true``, ``"text"``, ``[1, 2]``; a bare word is a
+        string). ``kwargs`` add further keywords (a TOML table's values).
+
+        Parameters
+        ----------
+        text : str
+            The id with its arguments.
+        name : str, optional
+            The plant name in the outputs (default: ``text`` without
+            arguments, or ``ID(key=value,...)`` with them).
+        **kwargs
+            More constructor keywords.
+
+        Returns
+        -------
+        PlantSpec
+            A new specification (the registry is not changed).
+
+        Raises
+        ------
+        KeyError
+            An unknown id (the message lists the registered ones).
+        ValueError
+            A malformed argument list, or a keyword the constructor does
+            not accept (the message lists those it accepts).
+        Unavailable
+            If the constructor cannot be imported.
+
+        Examples
+        --------
+        >>> reg = default_registry()
+        >>> s = reg.plant("single-link:n_modes=4,mu=0.6")
+        >>> s.name, s.kwargs, s.manipulator
+        ('single-link(n_modes=4,mu=0.6)', (('mu', 0.6), ('n_modes', 4)), True)
+        >>> reg.plant("beam1-50").kwargs
+        (('example', 1), ('n_modes', 50))
+        >>> s.build().n
+        10
+        """
+        if not isinstance(text, str) or not text.strip():
+            raise ValueError(f"a plant id must be a non-empty string, found {text!r}")
+        ident, _, arg_text = text.strip().partition(":")
+        ident = ident.strip()
+        base, extra = self._plant_base(ident)
+        given = parse_assignments(arg_text) if arg_text.strip() else {}
+        given.update(kwargs)
+        clash = sorted(set(given) & set(extra))
+        if clash:
+            raise ValueError(f"plant {text!r}: {clash[0]} is set both by the id suffix and as an argument")
+        args = {**extra, **given}
+        check_keywords(base, args, text)
+        label = name or (ident if not given else f"{ident}({','.join(f'{k}={_show(v)}' for k, v in given.items())})")
+        desc = base.description + (f" ({', '.join(f'{k}={_show(v)}' for k, v in args.items())})" if args else "")
+        return PlantSpec(label, base.target, _frozen_kwargs({**dict(base.kwargs), **args}), base.manipulator,
+                         desc, None)
+
+    def _plant_base(self, ident: str) -> tuple[PlantSpec, dict[str, Any]]:
+        if ident in self.plants:
+            return self.plants[ident], {}
+        m = re.fullmatch(r"(.+)-(\d+)", ident)
+        if m and m.group(1) in self.plants and self.plants[m.group(1)].suffix_argument:
+            base = self.plants[m.group(1)]
+            return base, {str(base.suffix_argument): int(m.group(2))}
+        suffixed = [f"{k}-N ({s.suffix_argument} = N)" for k, s in self.plants.items() if s.suffix_argument]
+        raise KeyError(f"unknown plant {ident!r}; registered plants: {', '.join(self.plants)}"
+                       + (f"; with a suffix: {', '.join(suffixed)}" if suffixed else ""))
+
+    def plant_from_file(self, path: str | os.PathLike[str], name: str | None = None) -> PlantSpec:
+        """A plant read from a file by :func:`lmispr.io.load_plant` (the study's plant JSON, ``.npz``, ``.mat``).
+
+        The file is read once here, to check it and to take its name (the
+        file's ``name``, else its stem, unless ``name`` is given); the
+        specification stores the absolute path, so a worker process reads
+        it again. Such a plant has no constructor, so the tip-mass sweep is
+        skipped (:attr:`PlantSpec.tip_mass_note`).
+
+        Raises
+        ------
+        FileNotFoundError, lmispr.io.FileFormatError
+
+        Examples
+        --------
+        >>> import json, os, tempfile, lmispr
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     p = os.path.join(d, "my-beam.json")
+        ...     with open(p, "w") as fh:
+        ...         json.dump(lmispr.plants.pinned_beam(example=2).to_dict(), fh)
+        ...     s = default_registry().plant_from_file(p, name="my-beam")
+        ...     s.name, s.build().n, s.manipulator
+        ('my-beam', 10, False)
+        """
+        from lmispr.io import load_plant
+
+        path = Path(path).resolve()
+        plant = load_plant(path, name)
+        return PlantSpec(plant.name, FILE_PLANT_TARGET, _frozen_kwargs({"path": str(path), "name": plant.name}),
+                         False, f"user plant read from {path}")
+
     # ---------------------------------------------------------------- select
     def select_plants(self, names: Iterable[str] | None = None) -> list[PlantSpec]:
         """Plants by id in registry order (all when ``names`` is None).
@@ -368,6 +545,71 @@ class Registry:
                          ) -> tuple[list[PlantSpec], dict[str, str]]:
         """Split the selected plants into importable ones and unavailable ones."""
         return _split_available(self.select_plants(names))
+
+
+def parse_value(text: str) -> Any:
+    """A keyword value from the command line: a TOML literal, else the text as a string.
+
+    Examples
+    --------
+    >>> parse_value("4"), parse_value("0.6"), parse_value("true"), parse_value("[1, 2]"), parse_value("SCS")
+    (4, 0.6, True, [1, 2], 'SCS')
+    """
+    s = text.strip()
+    try:
+        return tomllib.loads(f"v = {s}")["v"]
+    except tomllib.TOMLDecodeError:
+        return s
+
+
+def parse_assignments(text: str) -> dict[str, Any]:
+    """``"key=value,key=value"`` -> a dict (values by :func:`parse_value`; commas inside brackets are kept).
+
+    Examples
+    --------
+    >>> parse_assignments("n_modes=4, mu=0.6, w=[1, 2]")
+    {'n_modes': 4, 'mu': 0.6, 'w': [1, 2]}
+    """
+    parts, depth, cur = [], 0, ""
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        if ch == "," and depth == 0:
+            parts.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    parts.append(cur)
+    out: dict[str, Any] = {}
+    for part in parts:
+        key, eq, value = part.partition("=")
+        key = key.strip()
+        if not eq or not key.isidentifier():
+            raise ValueError(f"expected key=value, found {part.strip()!r} in {text!r}")
+        if key in out:
+            raise ValueError(f"{key} is given twice in {text!r}")
+        out[key] = parse_value(value)
+    return out
+
+
+def _show(v: Any) -> str:
+    return json.dumps(v) if isinstance(v, (list, tuple, Mapping)) else str(v).lower() if isinstance(v, bool) else str(v)
+
+
+def check_keywords(spec: PlantSpec | MethodSpec, args: Mapping[str, Any], what: str) -> None:
+    """Raise ValueError if the constructor or design function of ``spec`` does not take every keyword of ``args``."""
+    if not args:
+        return
+    params = inspect.signature(spec.resolve()).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    accepted = [k for k, p in params.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    unknown = [k for k in args if k not in accepted]
+    if unknown:
+        raise ValueError(f"{what}: {spec.name} takes no argument {unknown[0]!r}; its arguments are "
+                         f"{', '.join(accepted)}")
 
 
 def _select(table: dict[str, Any], names: Iterable[str] | None, kind: str) -> list[Any]:
@@ -413,14 +655,15 @@ def default_registry() -> Registry:
     """
     reg = Registry()
     reg.register_plant("single-link", ("lmispr.plants:single_link", "lmispr.plants.single_link:single_link"),
-                       manipulator=True,
+                       manipulator=True, suffix_argument="n_modes",
                        description="single-link flexible manipulator (paper Table 1), mu-tip rate output")
     reg.register_plant("two-link", ("lmispr.plants:two_link", "lmispr.plants.two_link:two_link"),
-                       manipulator=True,
+                       manipulator=True, suffix_argument="n_modes_per_link",
                        description="two-link flexible manipulator linearised at theta_b (paper Table 3)")
     for k in (1, 2, 3, 4):
         reg.register_plant(f"beam{k}", ("lmispr.plants:pinned_beam", "lmispr.plants.pinned_beam:pinned_beam"),
-                           example=k, description=f"pinned-pinned beam, example {k} of the SPR-H2 literature")
+                           example=k, suffix_argument="n_modes",
+                           description=f"pinned-pinned beam, example {k} of the SPR-H2 literature")
     m = reg.register_method
     m("h2-optimal", "baselines.lqg:design_h2_optimal", family="baseline",
       description="unconstrained H2-optimal (LQG) controller, the lower bound (reference row)")

@@ -34,7 +34,9 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from .results import RANKING_COLUMNS, REFERENCE_METHOD, JobOutcome, jsonable
+from lmispr.io import jsonable
+
+from .results import RANKING_COLUMNS, REFERENCE_METHOD, JobOutcome
 
 if TYPE_CHECKING:  # pragma: no cover
     from .results import StudyResult

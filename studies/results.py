@@ -2,23 +2,22 @@
 
 * :data:`RANKING_COLUMNS` and :data:`REFERENCE_METHOD`: the ranking table's columns and its reference row;
 * :class:`JobOutcome`: what one (plant, method) job returns (plain data, picklable);
-* :class:`StudyResult`: everything a study produced;
-* :func:`jsonable` and :func:`certificate_dict`: nested lists, floats and strings for the JSON files.
+* :class:`StudyResult`: everything a study produced.
+
+The JSON form of the records is :func:`lmispr.io.jsonable` and :func:`lmispr.io.design_record`.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from .registry import PlantSpec
 
-__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "JobOutcome", "StudyResult", "certificate_dict", "jsonable"]
+__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "JobOutcome", "StudyResult"]
 
 #: The columns of ``ranking.csv`` and ``ranking.md``, in order (issue 8).
 RANKING_COLUMNS = ("plant", "method", "family", "order", "J2", "J2_over_H2", "verdict", "seconds",
@@ -123,35 +122,3 @@ class StudyResult:
     files: list[Path] = field(default_factory=list)
     nonlinear: pd.DataFrame | None = None
     nonlinear_seconds: float = 0.0
-
-
-def jsonable(obj: Any) -> Any:
-    """Nested lists/floats/str for JSON (NaN and inf become None)."""
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer, int)):
-        return int(obj)
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, (str, type(None))):
-        return obj
-    if hasattr(obj, "value") and isinstance(getattr(obj, "value"), str):  # an Enum such as Verdict
-        return obj.value
-    return repr(obj)
-
-
-def certificate_dict(cert: Any) -> dict[str, Any] | None:
-    if cert is None:
-        return None
-    try:
-        return jsonable(cert.to_dict())
-    except Exception as exc:  # noqa: BLE001 - the record must survive a faulty to_dict
-        return {"verdict": str(getattr(getattr(cert, "verdict", None), "value", "unknown")),
-                "to_dict_error": f"{type(exc).__name__}: {exc}"}
