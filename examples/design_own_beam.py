@@ -48,7 +48,7 @@ def cantilever_beam(n_modes: int = 4, zeta: float = 0.02, x_actuator: float = 0.
 
     w = b ** 2
     n = len(b)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(w ** 2), -np.diag(2 * zeta * w)]])
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [np.diag(-w ** 2), np.diag(-2 * zeta * w)]])
     ba = np.concatenate([np.zeros(n), phi(x_actuator)])[:, None]
     return lmispr.GeneralizedPlant(
         A=A, B1=np.hstack([ba, np.zeros((2 * n, 1))]), B2=ba,

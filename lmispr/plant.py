@@ -250,6 +250,63 @@ class GeneralizedPlant:
         """Return a copy with some matrices replaced (validated again)."""
         return replace(self, **mats)
 
+    @classmethod
+    def from_statespace(cls, P: Any, nw: int, nz: int, *, Cp: Any = None, name: str = "plant",
+                        metadata: Mapping[str, Any] | None = None, check_assumptions: bool = True,
+                        rtol: float = 1e-9) -> "GeneralizedPlant":
+        """Partition a state-space plant ``[z; y] = P [w; u]`` into the blocks of eq. (4).
+
+        The first ``nw`` inputs of ``P`` are the disturbances ``w`` and the
+        rest the controls ``u``; the first ``nz`` outputs are the
+        performance outputs ``z`` and the rest the measurements ``y``. This
+        is the partition of python-control's ``h2syn(P, nmeas, ncon)``
+        with ``nmeas = p`` and ``ncon = m``. The H2 problem needs ``D11 =
+        0`` and this plant model ``D22 = 0``; both are checked.
+
+        Parameters
+        ----------
+        P : control.StateSpace, control.TransferFunction or tuple
+            ``(A, B, C, D)`` with ``B = [B1, B2]``, ``C = [C1; C2]`` and
+            ``D = [[0, D12], [D21, 0]]``; continuous time.
+        nw, nz : int
+            The numbers of disturbance inputs and performance outputs.
+        Cp : array_like, optional
+            The position output of the prewrap (``m x n``), if any.
+        name, metadata, check_assumptions, rtol
+            As in :class:`GeneralizedPlant`.
+
+        Raises
+        ------
+        ValueError
+            If ``nw`` or ``nz`` leaves no control or measurement channel,
+            or ``D11`` or ``D22`` is not zero.
+
+        Examples
+        --------
+        >>> import control, numpy as np
+        >>> P = control.ss([[-1.0]], [[1.0, 0.0, 1.0]], [[1.0], [0.0], [1.0]],
+        ...                [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+        >>> g = GeneralizedPlant.from_statespace(P, nw=2, nz=2)
+        >>> g.nw, g.m, g.nz, g.p, g.D12.ravel().tolist()
+        (2, 1, 2, 1, [0.0, 1.0])
+        """
+        from .systems import as_statespace_data
+
+        s = as_statespace_data(P, "P")
+        n_in, n_out = s.ninputs, s.noutputs
+        for nm, k, total, what in (("nw", nw, n_in, "inputs"), ("nz", nz, n_out, "outputs")):
+            if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 < k < total:
+                raise ValueError(f"{nm} must be an integer in [1, {total - 1}] (P has {total} {what}, and at least "
+                                 f"one must remain for the controller), found {k!r}")
+        D = s.D
+        scale = max(1.0, float(np.linalg.norm(D)))
+        for blk, M in (("D11 (w -> z)", D[:nz, :nw]), ("D22 (u -> y)", D[nz:, nw:])):
+            if M.size and float(np.linalg.norm(M)) > 1e-12 * scale:
+                raise ValueError(f"P's feedthrough block {blk} must be zero, found norm {np.linalg.norm(M):.3g}")
+        return cls(A=s.A, B1=s.B[:, :nw], B2=s.B[:, nw:], C1=s.C[:nz], D12=D[:nz, nw:], C2=s.C[nz:],
+                   D21=D[nz:, :nw], Cp=Cp, name=name, metadata=dict(metadata or {}),
+                   check_assumptions=check_assumptions, rtol=rtol)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dictionary with nested lists (see ARCHITECTURE.md).
 

@@ -286,8 +286,14 @@ class StateSpaceData:
         """The number of outputs."""
         return self.C.shape[0]
 
-    def to_control(self):
-        """Return the realization as a ``control.StateSpace``."""
+    def to_statespace(self):
+        """Return the realization as a ``control.StateSpace`` (``Certificate.system.to_statespace()``).
+
+        Examples
+        --------
+        >>> float(as_statespace_data(([[-1.0]], [[1.0]], [[2.0]])).to_statespace().dcgain())
+        2.0
+        """
         import control
 
         return control.ss(self.A, self.B, self.C, self.D)

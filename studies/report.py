@@ -365,7 +365,7 @@ def _plant_section(name: str, result: "StudyResult", figs: Sequence[Path]) -> st
     lines = [f"### {name}", "", f"{spec.description}. Built as `{spec.constructor_call}`: "
              f"{plant.n} states, {plant.m} input(s), {plant.p} measurement(s), {plant.nw} disturbance(s), "
              f"{plant.nz} performance output(s); proportional prewrap: {'yes' if plant.has_prewrap else 'no'}.",
-             "", "**Model parameters**", "", _metadata_tables(plant.metadata), "",
+             "", f"Robustness: {spec.tip_mass_note}.", "", "**Model parameters**", "", _metadata_tables(plant.metadata), "",
              "**Weights**", "", _weights_text(plant), ""]
     mine = [f for f in figs if f.name.startswith(f"{name}_") and not f.name.startswith(f"{name}_nonlinear_")]
     if mine:
@@ -433,6 +433,8 @@ def write_report(result: "StudyResult") -> Path:
     lines += ["## Ranking", "", _ranking_notes(result), "",
               ranking_markdown(result.ranking, result.outcomes, heading_level=3), ""]
     rob = _robustness_sentences(result)
+    rob += [f"- {name}: {spec.tip_mass_note}." for name, spec in result.plant_specs.items()
+            if spec.source_file is not None]
     if rob:
         lines += ["## Robustness to the tip mass", "",
                   "Each manipulator controller, designed on the nominal plant, is closed on the plant rebuilt "

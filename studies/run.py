@@ -40,7 +40,13 @@ def _run_nonlinear(result: "StudyResult", *, quick: bool, n_jobs: int, figures: 
                    record: Callable[[JobOutcome], dict[str, Any]]) -> list[Path]:
     """The two-link designs on the nonlinear arm, through ``studies.nonlinear`` when it exists."""
     designs = {o.method: record(o) for o in result.outcomes if o.plant == NONLINEAR_PLANT and o.status == "ok"}
-    if not designs:
+    spec = result.plant_specs.get(NONLINEAR_PLANT)
+    if not designs or spec is None:
+        return []
+    if spec.kwargs or spec.source_file is not None:
+        # The nonlinear arm is TwoLinkArm() with its defaults: only the default plant is its linearisation.
+        log.info("nonlinear two-link tracking skipped: plant %r is not the default two-link linearisation (%s)",
+                 NONLINEAR_PLANT, spec.constructor_call)
         return []
     try:
         fn = resolve_target("studies.nonlinear:run_nonlinear")

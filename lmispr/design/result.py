@@ -130,6 +130,19 @@ class DesignResult:
         m, p = self.Cc.shape[0], self.Bc.shape[1]
         return control.ss(self.Ac, self.Bc, self.Cc, np.zeros((m, p)))
 
+    def to_statespace(self):
+        """The controller as a ``control.StateSpace`` (``Dc = 0``); the same as :meth:`controller`.
+
+        Examples
+        --------
+        >>> import lmispr
+        >>> r = make_result("demo", lmispr.plants.pinned_beam(example=1), ([[-1.0]], [[1.0]], [[0.5]]),
+        ...                 family="baseline")
+        >>> float(r.to_statespace().dcgain())
+        0.5
+        """
+        return self.controller()
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dictionary (the study's controller file format)."""
         cert = self.certificate
