@@ -12,8 +12,8 @@ JSON and MATLAB::
 
 The same from a shell::
 
-    lmispr design OUT_DIR/my-beam.json --method geromel-gapski --out OUT_DIR/my-beam__geromel-gapski.json
-    lmispr certify OUT_DIR/my-beam__geromel-gapski.json
+    lmispr design OUT_DIR/my-beam.json --method paper-ritz --set n_max=3 --quick --out OUT_DIR/my-beam__paper-ritz.json
+    lmispr certify OUT_DIR/my-beam__paper-ritz.json
 """
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ def cantilever_beam(n_modes: int = 4, zeta: float = 0.02, x_actuator: float = 0.
 def main(out_dir: str | Path) -> int:
     out = Path(out_dir)
     plant_file = save_plant(out / "my-beam.json", cantilever_beam())
-    ctrl_file = out / "my-beam__geromel-gapski.json"
-    code = design_one(str(plant_file), "geromel-gapski", ctrl_file, quick=True)   # = lmispr design ...
+    ctrl_file = out / "my-beam__paper-ritz.json"
+    code = design_one(str(plant_file), "paper-ritz", ctrl_file, {"n_max": 3}, quick=True)   # = lmispr design ...
     g = load_controller(ctrl_file)
     print(f"controller of order {g.order}, Kp = {None if g.Kp is None else g.Kp.ravel().tolist()}, "
           f"J2 = {g.J2:.6g}, verdict {g.record['verdict']}")
-    # MATLAB: load my-beam__geromel-gapski.mat; K = ss(Ac, Bc, Cc, 0);
-    mat = save_controller(out / "my-beam__geromel-gapski.mat", dict(g.record, Ac=g.Ac, Bc=g.Bc, Cc=g.Cc, Kp=g.Kp))
+    # MATLAB: load my-beam__paper-ritz.mat; K = ss(Ac, Bc, Cc, 0);
+    mat = save_controller(out / "my-beam__paper-ritz.mat", dict(g.record, Ac=g.Ac, Bc=g.Bc, Cc=g.Cc, Kp=g.Kp, J2=g.J2))
     print(f"MATLAB file {mat} holds {sorted(k for k in scipy.io.loadmat(mat) if not k.startswith('__'))}")
     return code
 

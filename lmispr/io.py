@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -139,7 +140,7 @@ def _read_npz(path: Path) -> dict[str, Any]:
     try:
         with np.load(path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
-    except (ValueError, OSError, EOFError) as exc:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
         raise FileFormatError(path, f"is not a readable .npz archive ({type(exc).__name__}: {exc})") from None
 
 
@@ -174,7 +175,7 @@ def _read_mat(path: Path) -> dict[str, Any]:
     except NotImplementedError as exc:   # a MATLAB v7.3 (HDF5) file
         raise FileFormatError(path, f"cannot be read by scipy.io.loadmat ({exc}); save it with "
                                     f"save(..., '-v7')") from None
-    except (ValueError, OSError, TypeError) as exc:
+    except (ValueError, OSError, TypeError, scipy.io.matlab.MatReadError) as exc:
         raise FileFormatError(path, f"is not a readable .mat file ({type(exc).__name__}: {exc})") from None
     variables = {k: v for k, v in raw.items() if not k.startswith("__")}
     structs = _mat_structs(variables)

@@ -291,6 +291,7 @@ def _add(path: Path, kind: str, specs: list[Any], table: dict[str, Any]) -> tupl
             raise ConfigError(f"{path}: the {kind} {spec.name!r} is listed twice; give one of them a 'name'"
                               if kind == "plant" else f"{path}: the method {spec.name!r} is listed twice")
         names.append(spec.name)
+        table.pop(spec.name, None)       # re-inserted: the study's tables follow the configured order
         table[spec.name] = spec
     if not names:
         raise ConfigError(f"{path}: the [[{kind}s]] list is empty")
