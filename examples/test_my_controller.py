@@ -8,7 +8,6 @@ frequency, the offending eigenvalue, ...).
 """
 
 import control
-import numpy as np
 import pytest
 
 import lmispr

@@ -3,7 +3,6 @@ study, lmispr.testing, and interoperability with python-control."""
 
 import importlib.util
 import inspect
-import json
 import os
 import subprocess
 import sys
