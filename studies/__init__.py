@@ -1,17 +1,21 @@
-"""The comparative-study harness of lmispr: ``lmispr study`` and ``lmispr certify``.
+"""The comparative-study harness of lmispr: ``lmispr study``, ``lmispr certify`` and ``lmispr design``.
 
 Layers, from the bottom (a module imports only the ones above it in this list):
 
-* :mod:`studies.registry` -- the method x plant registry (lazy dotted paths);
-* :mod:`studies.results` -- ``JobOutcome``, ``StudyResult``, the ranking columns, the JSON helpers;
+* :mod:`studies.registry` -- the method x plant registry (lazy dotted paths), parameterized plant
+  ids (``single-link:n_modes=4``, ``beam1-50``) and plant files;
+* :mod:`studies.results` -- ``JobOutcome``, ``StudyResult`` and the ranking columns;
 * :mod:`studies.robustness` -- the tip-mass sweep, ``stability_interval``, ``closed_loop_h2``;
 * :mod:`studies.jobs` -- one (plant, method) job and its time limit;
+* :mod:`studies.config` -- the TOML study configuration (``lmispr study --config``);
 * :mod:`studies.executors` -- running the jobs serially, in processes or on Dask;
 * :mod:`studies.ranking` -- the ranking table;
 * :mod:`studies.report` -- JSON, CSV and Markdown outputs and ``report.md``;
 * :mod:`studies.figures` -- the figures;
 * :mod:`studies.nonlinear` -- the two-link designs on the nonlinear arm;
 * :mod:`studies.run` -- the whole study, :func:`run_study`;
+* :mod:`studies.recheck` -- ``lmispr certify FILE``: any LTI system in a file, its summary and exit code;
+* :mod:`studies.one_design` -- ``lmispr design PLANT --method M``: one controller for one plant;
 * :mod:`studies.cli` -- the ``lmispr`` console script.
 
 The harness imports :mod:`lmispr` and :mod:`baselines`; nothing imports it.

@@ -162,7 +162,9 @@ def _certify_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        "2 bad input.")
     c.add_argument("file", metavar="FILE", help="a .json, .npz or .mat file")
     c.add_argument("--pr", action="store_true", help="positive realness (certify_pr) instead of SPR")
-    c.add_argument("--method", default="auto", choices=("auto", "hamiltonian", "lmi", "sweep"),
+    from lmispr.certify import METHODS
+
+    c.add_argument("--method", default="auto", choices=METHODS,
                    help="the certifier's method (default auto)")
     c.add_argument("--json", default=None, metavar="OUT", help="write the certificate (Certificate.to_dict) to OUT")
     c.add_argument("--plant", default=None, metavar="PLANT_FILE",
