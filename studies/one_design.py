@@ -140,9 +140,10 @@ def design_one(plant: str, method: str, out: str | os.PathLike[str], options: Ma
     Examples
     --------
     >>> import os, tempfile
-    >>> with tempfile.TemporaryDirectory() as d:
-    ...     code = design_one("beam1", "geromel-gapski", os.path.join(d, "g.json"), quick=True,
-    ...                       stream=open(os.devnull, "w"))
+    >>> with tempfile.TemporaryDirectory() as d, open(os.devnull, "w") as quiet:
+    ...     code = design_one("beam1", "first-order-rate", os.path.join(d, "g.json"), stream=quiet)
+    ...     sorted(os.listdir(d))
+    ['g.json', 'g.plant.json']
     >>> code
     0
     """

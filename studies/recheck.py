@@ -200,12 +200,10 @@ def certify_file(path: str | os.PathLike[str], plant_file: str | os.PathLike[str
 
     Examples
     --------
-    >>> import json, os, tempfile
-    >>> with tempfile.TemporaryDirectory() as d:
-    ...     p = os.path.join(d, "sys.json")
-    ...     with open(p, "w") as fh:
-    ...         json.dump({"A": [[-1]], "B": [[1]], "C": [[1]], "D": [[0]]}, fh)
-    ...     code = certify_file(p, stream=open(os.devnull, "w"))
+    >>> import os, tempfile, numpy as np
+    >>> with tempfile.TemporaryDirectory() as d, open(os.devnull, "w") as quiet:
+    ...     np.savez(os.path.join(d, "sys.npz"), A=[[-1.0]], B=[[1.0]], C=[[1.0]])     # 1 / (s + 1)
+    ...     code = certify_file(os.path.join(d, "sys.npz"), stream=quiet)
     >>> code
     0
     """
