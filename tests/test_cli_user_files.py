@@ -195,3 +195,12 @@ def test_design_a_truncated_plant_file_exits_2(tmp_path):
     f.write_text(json.dumps(lmispr.plants.pinned_beam(example=1).to_dict())[:200])
     p = lmispr_cli("design", f, "--method", "h2-optimal", "--out", tmp_path / "g.json")
     assert p.returncode == 2 and f"{f}: truncated JSON" in p.stderr
+
+
+def test_study_with_a_bad_config_or_plant_exits_2(tmp_path):
+    f = tmp_path / "study.toml"
+    f.write_text("[[plants]]\nfile = 'missing.npz'\n")
+    p = lmispr_cli("study", "--config", f)
+    assert p.returncode == 2 and f"--config: {f}: plants[0]" in p.stderr and "missing.npz" in p.stderr
+    p = lmispr_cli("study", "--plants", "single-link:n_mode=3", "--out", tmp_path / "r")
+    assert p.returncode == 2 and "takes no argument 'n_mode'" in p.stderr
