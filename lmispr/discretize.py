@@ -92,7 +92,7 @@ class Discretization:
     Attributes
     ----------
     system : StateSpaceData
-        ``(A_d, B_d, C_d, D_d)`` with ``dt`` set (``system.to_control()``
+        ``(A_d, B_d, C_d, D_d)`` with ``dt`` set (``system.to_statespace()``
         gives a python-control object).
     method : str
         The method that produced it (``"spr"`` is resolved to

@@ -297,8 +297,16 @@ class StateSpaceData:
         """The number of outputs."""
         return self.C.shape[0]
 
-    def to_control(self):
-        """Return the realization as a ``control.StateSpace`` (discrete when ``dt`` is set)."""
+    def to_statespace(self):
+        """Return the realization as a ``control.StateSpace`` (``Certificate.system.to_statespace()``).
+
+        Discrete time when ``dt`` is set.
+
+        Examples
+        --------
+        >>> float(as_statespace_data(([[-1.0]], [[1.0]], [[2.0]])).to_statespace().dcgain())
+        2.0
+        """
         import control
 
         if self.is_discrete:

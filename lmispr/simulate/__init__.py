@@ -8,11 +8,17 @@
 * :mod:`lmispr.simulate.tracking` -- integrating that loop on the paper's
   manoeuvre (:func:`simulate_tracking`, :class:`TrackingResult`, Section 6);
 * :mod:`lmispr.simulate.frozen` -- the loop linearised at configurations along
-  the move (:func:`frozen_path_spectrum`).
+  the move (:func:`frozen_path_spectrum`);
+* :mod:`lmispr.simulate.sampled` -- sampled-data loops (zero-order hold and a
+  digital controller): stability and the exact sampled-data ``J2``
+  (:func:`sampled_h2`), the largest sample periods (:func:`sample_period_limits`);
+* :mod:`lmispr.simulate.sampled_tracking` -- the nonlinear two-link manoeuvre
+  with the controller sampled and held (:func:`simulate_sampled_tracking`).
 
 Layers (calls only downward): ``frozen``, ``tracking`` -> ``arm_loop``;
-``linear`` stands alone; all use :mod:`lmispr.h2`, :mod:`lmispr.plant`,
-:mod:`lmispr.plants` and :mod:`lmispr.systems`.
+``sampled_tracking`` -> ``tracking``; ``linear`` and ``sampled`` stand alone;
+all use :mod:`lmispr.h2`, :mod:`lmispr.plant`, :mod:`lmispr.plants` and
+:mod:`lmispr.systems` (and :mod:`lmispr.discretize`).
 """
 
 from .arm_loop import DEFAULT_MOVE_TIME as DEFAULT_MOVE_TIME
@@ -24,9 +30,15 @@ from .frozen import frozen_path_spectrum as frozen_path_spectrum
 from .linear import InitialResponse as InitialResponse
 from .linear import simulate_initial as simulate_initial
 from .linear import true_tip_outputs as true_tip_outputs
+from .sampled import SampledH2 as SampledH2
+from .sampled import SamplePeriodLimits as SamplePeriodLimits
+from .sampled import sample_period_limits as sample_period_limits
+from .sampled import sampled_h2 as sampled_h2
+from .sampled_tracking import simulate_sampled_tracking as simulate_sampled_tracking
 from .tracking import TrackingResult as TrackingResult
 from .tracking import simulate_tracking as simulate_tracking
 
-__all__ = ["DEFAULT_MOVE_TIME", "DEFAULT_T_FINAL", "FrozenPathSpectrum", "InitialResponse", "THETA_A",
-           "TrackingResult", "frozen_path_spectrum", "quintic_profile", "simulate_initial", "simulate_tracking",
-           "true_tip_outputs"]
+__all__ = ["DEFAULT_MOVE_TIME", "DEFAULT_T_FINAL", "FrozenPathSpectrum", "InitialResponse", "SampledH2",
+           "SamplePeriodLimits", "THETA_A", "TrackingResult", "frozen_path_spectrum", "quintic_profile",
+           "sample_period_limits", "sampled_h2", "simulate_initial", "simulate_sampled_tracking",
+           "simulate_tracking", "true_tip_outputs"]
