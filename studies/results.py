@@ -108,6 +108,9 @@ class StudyResult:
     nonlinear : pandas.DataFrame or None
         The rows of ``nonlinear.csv`` (the two-link controllers on the
         nonlinear arm), when that step ran.
+    sections : dict
+        Markdown sections that later steps add to ``report.md`` (for example
+        ``"digital"`` from :mod:`studies.digital`), in insertion order.
     """
 
     out: Path
@@ -122,3 +125,4 @@ class StudyResult:
     files: list[Path] = field(default_factory=list)
     nonlinear: pd.DataFrame | None = None
     nonlinear_seconds: float = 0.0
+    sections: dict[str, str] = field(default_factory=dict)

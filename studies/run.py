@@ -69,8 +69,24 @@ def _run_nonlinear(result: "StudyResult", *, quick: bool, n_jobs: int, figures: 
     return files + sorted((result.out / "figures").glob(f"{NONLINEAR_PLANT}_nonlinear_*.png"))
 
 
+def _run_digital(result: "StudyResult", *, quick: bool, n_jobs: int,
+                 record: Callable[[JobOutcome], dict[str, Any]]) -> list[Path]:
+    """Sample-period limits, 1 kHz discrete SPR counterparts and passivity indices (``studies.digital``)."""
+    try:
+        fn = resolve_target("studies.digital:run_digital_step")
+    except Unavailable as exc:
+        result.unavailable["digital implementation and passivity indices"] = str(exc)
+        return []
+    try:
+        return fn(result, quick=quick, n_jobs=n_jobs, record=record)
+    except Exception as exc:  # noqa: BLE001 - this step must not kill the study
+        log.error("digital implementation step failed: %s: %s", type(exc).__name__, exc)
+        log.debug("traceback of the digital step:\n%s", traceback.format_exc())
+        return []
+
+
 def _clean_outputs(out: Path) -> None:
-    for stale in ("nonlinear.csv",):
+    for stale in ("nonlinear.csv", "sampled.csv", "indices.csv", "nonlinear_sampled.csv"):
         (out / stale).unlink(missing_ok=True)
     for sub, pattern in (("plants", "*.json"), ("controllers", "*.json"), ("figures", "*.png")):
         d = out / sub
@@ -83,7 +99,7 @@ def run_study(plants: Iterable[str] | None = None, methods: Iterable[str] | None
               out: str | os.PathLike[str] = "results", *, quick: bool = False, jobs: int | None = None,
               dask_scheduler: Any = None, seed: int = 0, registry: Registry | None = None,
               robustness: RobustnessSettings | None = None, figures: bool = True, progress: bool = True,
-              nonlinear: bool = True, command: str | None = None,
+              nonlinear: bool = True, digital: bool = True, command: str | None = None,
               timeout: float | None = DEFAULT_TIMEOUT) -> StudyResult:
     """Run every selected method on every selected plant and write all outputs.
 
@@ -118,6 +134,11 @@ def run_study(plants: Iterable[str] | None = None, methods: Iterable[str] | None
         (``studies.nonlinear.run_nonlinear``: ``nonlinear.csv`` and
         ``figures/two-link_nonlinear_<method>.png``), when that module exists
         and the two-link plant is in the study (default True).
+    digital : bool
+        Run :mod:`studies.digital` on every design: ``sampled.csv``
+        (``dt_max_stable``, ``dt_max_5pct``, the 1 kHz discrete SPR
+        counterpart), ``indices.csv`` (passivity indices and the index
+        theorem) and ``nonlinear_sampled.csv`` (default True).
     command : str, optional
         The command line, recorded in ``report.md``.
     timeout : float or None
@@ -166,7 +187,8 @@ def run_study(plants: Iterable[str] | None = None, methods: Iterable[str] | None
     try:
         return _run_study(reg, plant_specs, method_specs, out, quick=quick, jobs=jobs,
                           dask_scheduler=dask_scheduler, seed=seed, robustness=robustness, figures=figures,
-                          progress=progress, nonlinear=nonlinear, command=command, t_start=t_start, report=report,
+                          progress=progress, nonlinear=nonlinear, digital=digital, command=command, t_start=t_start,
+                          report=report,
                           timeout=None if timeout is None else float(timeout))
     finally:
         log.removeHandler(handler)
@@ -176,7 +198,7 @@ def run_study(plants: Iterable[str] | None = None, methods: Iterable[str] | None
 
 def _run_study(reg: Registry, plant_specs: list[PlantSpec], method_specs: list[MethodSpec], out: Path, *,
                quick: bool, jobs: int | None, dask_scheduler: Any, seed: int,
-               robustness: RobustnessSettings | None, figures: bool, progress: bool, nonlinear: bool,
+               robustness: RobustnessSettings | None, figures: bool, progress: bool, nonlinear: bool, digital: bool,
                command: str | None, t_start: float, report: Any, timeout: float | None) -> StudyResult:
     unavailable: dict[str, str] = {}
     built: dict[str, Any] = {}
@@ -240,6 +262,9 @@ def _run_study(reg: Registry, plant_specs: list[PlantSpec], method_specs: list[M
     if nonlinear:
         files += _run_nonlinear(result, quick=bool(quick), n_jobs=1 if dask_scheduler is not None else n_jobs,
                                 figures=figures, record=report.controller_record)
+    if digital:
+        files += _run_digital(result, quick=bool(quick), n_jobs=1 if dask_scheduler is not None else n_jobs,
+                              record=report.controller_record)
     result.files = files
     result.wall_seconds = time.perf_counter() - t_start
     files.append(report.write_report(result))

@@ -78,7 +78,9 @@ class PassivityIndex:
     reason : str
         ``"bisection"``, ``"lossless_axis_part"`` (marginal systems),
         ``"axis_residue_not_hermitian_psd"`` (``nu = -inf``, proved by the
-        residue), ``"no_pr_shift"`` / ``"no_pr_loop_transformation"`` (no
+        residue), ``"cb_not_symmetric"`` (``rho = -inf`` for ``D = 0``: the
+        Hermitian part is indefinite of order ``1/w`` at high frequency, while
+        ``G^H G`` is of order ``1/w^2``), ``"no_pr_shift"`` / ``"no_pr_loop_transformation"`` (no
         value was PR down to ``upper``, refuted there: reported as ``-inf``),
         ``"every_gain_passive"``.
     evaluations : int
@@ -477,6 +479,42 @@ def _minus_infinity(d: StateSpaceData, split: AxisSplit, gain: float, tols: Mapp
                           "axis_residue_not_hermitian_psd", 0, time.perf_counter() - t0, details)
 
 
+def _cb_refutation(d: StateSpaceData, gain: float, tols: Mapping[str, float]) -> PassivityIndex | None:
+    """``rho = -inf`` when ``D = 0`` and ``CB`` is resolvably not symmetric (continuous time).
+
+    At high frequency ``G + G^H = (CB - (CB)')/(j w) + O(1/w^2)`` is indefinite of order ``1/w``
+    while ``G^H G = O(1/w^2)``, so ``G + G^H - 2 rho G^H G`` fails for every ``rho`` at
+    ``w > 2 |rho| ||CB||^2 / ||CB - (CB)'||``. The refutation is shown at ``rho = -1000 / g``.
+    """
+    if d.is_discrete or d.nstates == 0 or np.any(d.D != 0):
+        return None
+    t0 = time.perf_counter()
+    CB = d.C @ d.B
+    skew = float(np.linalg.norm(CB - CB.T, 2))
+    mag = float(np.linalg.norm(np.abs(d.C) @ np.abs(d.B), 2))
+    if not (skew > 1e3 * np.finfo(float).eps * d.nstates * mag and skew > float(tols.get("tol", 1e-9)) * mag):
+        return None
+    rho = -1e3 / gain
+    T = _loop_transformed(d, rho)
+    nA = float(np.linalg.norm(d.A, 2))
+    w = 10.0 * max(2.0 * abs(rho) * float(np.linalg.norm(CB, 2)) ** 2 / skew, nA, 1.0)
+    ref = None
+    for _ in range(8):
+        ev = {"reason": "hermitian_part_negative", "omega": w, "cb_asymmetry": skew, "cb_norm": float(
+            np.linalg.norm(CB, 2))}
+        c = Certificate(verdict=Verdict.REFUTED, strict=False, method="indices:cb", system=T, evidence=ev,
+                        solver={"name": None, "status": "closed form"}, tolerances=dict(tols))
+        if c.verify():
+            ref = c
+            break
+        w *= 10.0
+    if ref is None:
+        return None
+    return PassivityIndex("output_feedback", -math.inf, rho, None, ref, "cb_not_symmetric", 0,
+                          time.perf_counter() - t0, {"cb_asymmetry_rel": skew / max(float(np.linalg.norm(CB, 2)),
+                                                                                      1e-300)})
+
+
 def output_feedback_index(sys: Any, *, dt: Any = None, rtol: float = 1e-7, **tolerances: float) -> PassivityIndex:
     """The output-feedback passivity index ``rho`` with a certificate and a refutation.
 
@@ -521,6 +559,10 @@ def output_feedback_index(sys: Any, *, dt: Any = None, rtol: float = 1e-7, **tol
         T = make(x)
         return None if T is None else _pr_holds(T, tols)
 
+    cb = _cb_refutation(d, gain, tols)
+    if cb is not None:
+        cb.details.update(details)
+        return cb
     split = None if d.is_discrete else axis_split(d)
     if split is not None and split.lossless and min(float(np.linalg.norm(K, 2)) for K in split.residues) > 0:
         # a lossless pole makes G^H G unbounded while G + G^H stays bounded: rho <= 0; and rho = 0
