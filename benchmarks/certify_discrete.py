@@ -25,35 +25,26 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import time
+import sys
 
 import numpy as np
 from scipy.signal import cont2discrete
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from certify import median_time  # noqa: E402  (the sibling benchmark)
+from certify import spr_system as _continuous_spr  # noqa: E402
+
 
 def spr_system(n: int, seed: int = 0, feedthrough: bool = True):
-    rng = np.random.default_rng(seed + 1000 * n)
-    L = rng.standard_normal((n, n)) / np.sqrt(n)
-    P = L @ L.T + 0.5 * np.eye(n)
-    K = rng.standard_normal((n, n)) / np.sqrt(n)
-    Q = K @ K.T + 0.5 * np.eye(n)
-    S = rng.standard_normal((n, n))
-    S = S - S.T
-    A = np.linalg.solve(P, S - Q / 2)
-    B = rng.standard_normal((n, 1))
+    """``benchmarks/certify.py``'s SPR system (``D = 0``), or with ``D = 1`` and ``C = B'P - E'``."""
+    A, B, C, D = _continuous_spr(n, 1, seed)
     if not feedthrough:
-        return A, B, B.T @ P, np.zeros((1, 1))
-    E = 0.25 * np.linalg.cholesky(Q) @ rng.standard_normal((n, 1)) / np.sqrt(n)   # E R^-1 E' < Q with R = 2
-    return A, B, B.T @ P - E.T, np.ones((1, 1))
-
-
-def median_time(f, repeats: int):
-    ts, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = f()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts)), out
+        return A, B, C, D
+    rng = np.random.default_rng(seed + 7 + n)
+    # with C' = PB - E the KYP matrix at P is [[-Q, E], [E', -2]]: negative definite when
+    # E E' / 2 < Q, and Q >= 0.5 I there, so |E| = 0.1 keeps the system SPR
+    E = 0.1 * rng.standard_normal((n, 1)) / np.sqrt(n)
+    return A, B, C - E.T, np.ones((1, 1))
 
 
 def main(argv=None) -> None:

@@ -40,7 +40,7 @@ from lmispr.certify import Certificate, Verdict, certify_pr, certify_spr, spr_ma
 from lmispr.certify.cayley import cayley_image, inverse_cayley
 from lmispr.certify.discrete import unit_circle_zeros
 from lmispr.systems import StateSpaceData, as_statespace_data
-from test_certify_corpus import build_corpus, spr_by_construction
+from test_certify_corpus import _tally, build_corpus, spr_by_construction
 
 SEED = 20240618
 
@@ -189,16 +189,6 @@ def build_discrete_corpus(seed: int = SEED, size: int = 1) -> list[DCase]:
 
 
 DCORPUS = build_discrete_corpus()
-
-
-def _tally(rows):
-    out: dict[str, list[int]] = {}
-    for method, label, verdict in rows:
-        fp, fn, inc, tot = out.get(method, [0, 0, 0, 0])
-        out[method] = [fp + int(verdict is Verdict.CERTIFIED and not label),
-                       fn + int(verdict is Verdict.REFUTED and label),
-                       inc + int(verdict is Verdict.INCONCLUSIVE), tot + 1]
-    return out
 
 
 def _check_verdict(cert, label, strict):
