@@ -450,7 +450,7 @@ def as_statespace_data(sys: Any, name: str = "sys", *, square: bool = False, dt:
         dt = as_sample_period(dt, "dt")
     if isinstance(sys, StateSpaceData):
         A, B, C, D = sys.A, sys.B, sys.C, sys.D
-        own = sys.dt if sys.is_discrete else None
+        own = sys.dt if sys.is_discrete else dt       # dt None: matrices, which dt= may make discrete
     elif isinstance(sys, (tuple, list)):
         if len(sys) not in (3, 4):
             raise ValueError(f"{name} as a tuple must be (A, B, C) or (A, B, C, D), found length {len(sys)}")

@@ -25,6 +25,7 @@ from typing import Any, Callable, TextIO
 
 import lmispr
 from lmispr.certify import frequency_sweep
+from lmispr.certify.cayley import cayley_image
 from lmispr.io import FileFormatError, SystemFile, load_plant, load_system
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_CERTIFIED", "EXIT_CODES", "EXIT_INCONCLUSIVE", "EXIT_REFUTED", "MARGIN_MAX_STATES",
@@ -81,6 +82,16 @@ def _closest_approach(cert: Any) -> list[str]:
     """The margin and the frequency closest to violating positive realness, of a system not refuted."""
     s = cert.system
     lines = []
+    if s.is_discrete:
+        # discrete time: sweep the Cayley image, whose G(j w) is G(exp(j theta)) at theta = 2 atan(w)
+        img = cayley_image(s)
+        sw = frequency_sweep(img.continuous)
+        th = float(img.theta(sw.omega_star))
+        h = 1.0 if s.dt is True else float(s.dt)
+        lines.append(f"witness frequency: theta = {_fmt(th)} rad/sample ({_fmt(th / h)} rad/s), where rho = "
+                     f"lambda_min(G + G^H) / (2 ||G||) is smallest on the sweep of the unit circle "
+                     f"({_fmt(sw.rho_star)})")
+        return lines
     if cert.strict and cert.verdict.value == "certified":
         if s.nstates <= MARGIN_MAX_STATES:
             eps = lmispr.spr_margin(s)

@@ -426,3 +426,14 @@ def test_python_control_ispassive_on_its_discrete_example():
     assert passivity.ispassive(sysd)
     assert certify_pr(sysd).verdict is Verdict.CERTIFIED
     assert certify_spr(sysd).verdict is Verdict.CERTIFIED
+
+
+def test_cli_summary_of_a_discrete_certificate():
+    """``lmispr certify FILE`` with ``dt``: the summary sweeps the unit circle (through the Cayley image)."""
+    from studies.recheck import summary_lines
+
+    cert = certify_spr(([[0.5]], [[1.0]], [[1.0]], [[1.0]]), dt=0.1)       # 1 + 1/(z - 0.5): min rho 0.6 at z = j
+    lines = summary_lines(cert, cert.verify())
+    assert lines[0] == "verdict: certified (SPR), independent re-check passed"
+    wit = [ln for ln in lines if ln.startswith("witness frequency")][0]
+    assert "theta = 1.571 rad/sample (15.71 rad/s)" in wit and "(0.6)" in wit
