@@ -19,10 +19,14 @@ For every design of the study (every successful job):
   ``eps_2 + delta_1 > 0``; here ``eps = nu`` and ``delta = rho``). The
   certified lower ends of the indices are used, so ``proved`` is a proof.
 
-For the default two-link plant every design is also run on the nonlinear arm
-with the controller sampled and held at 1 kHz, 500 Hz and 200 Hz
-(:func:`lmispr.simulate.simulate_sampled_tracking`, nominal payload, 10 s;
-full study only).
+:func:`run_sampled_tracking` (``python -m studies.digital --tracking RESULTS``)
+runs every two-link design of a finished study on the nonlinear arm with the
+controller sampled and held at 1 kHz, 500 Hz and 200 Hz
+(:func:`lmispr.simulate.simulate_sampled_tracking`, nominal payload,
+:data:`SAMPLED_T_FINAL` = 5 s: the 2 s move and 3 s of hold) and writes
+``nonlinear_sampled.csv``. It is not part of ``lmispr study``: each run costs
+about a second of CPU per simulated second at 1 kHz (measured 30 to 150 s per
+run on a machine loaded about 5x), which would double the study.
 """
 
 from __future__ import annotations
@@ -39,16 +43,19 @@ import pandas as pd
 
 from lmispr import GeneralizedPlant, discretize
 from lmispr.certify.indices import input_feedforward_index, output_feedback_index
-from lmispr.simulate.sampled import sample_period_limits, sampled_h2
+from lmispr.simulate.sampled import sample_period_limits
 
-__all__ = ["INDEX_COLUMNS", "RATES_HZ", "SAMPLED_COLUMNS", "damp_every_mode", "index_row", "loop_theorem",
-           "modal_damping", "plant_channel",
-           "run_digital", "run_digital_step", "sampled_row", "two_link_damping_table"]
+__all__ = ["INDEX_COLUMNS", "RATES_HZ", "SAMPLED_COLUMNS", "SAMPLED_T_FINAL", "damp_every_mode", "index_row",
+           "loop_theorem", "modal_damping", "plant_channel",
+           "run_digital", "run_digital_step", "run_sampled_tracking", "sampled_row", "two_link_damping_table"]
 
 log = logging.getLogger("studies")
 
 #: The sample rates of the tables (Hz).
 RATES_HZ = (1000, 500, 200)
+
+#: The simulated time of the sampled nonlinear runs (s): the 2 s move and 3 s of hold.
+SAMPLED_T_FINAL = 5.0
 
 #: The columns of ``sampled.csv``.
 SAMPLED_COLUMNS = ("plant", "method", "verdict", "J2", "dt_max_stable", "dt_max_5pct", "stable_beyond_grid",
@@ -191,9 +198,8 @@ def _map(fn: Any, tasks: list, n_jobs: int) -> list:
 
 
 def run_digital(designs: Sequence[tuple[str, str, Mapping[str, Any]]], plants: Mapping[str, GeneralizedPlant],
-                out_dir: str | Path, *, quick: bool = False, n_jobs: int = 1,
-                nonlinear_plant: str | None = "two-link") -> dict[str, pd.DataFrame]:
-    """Write ``sampled.csv``, ``indices.csv`` and ``nonlinear_sampled.csv``; return them as DataFrames.
+                out_dir: str | Path, *, quick: bool = False, n_jobs: int = 1) -> dict[str, pd.DataFrame]:
+    """Write ``sampled.csv`` and ``indices.csv``; return them as DataFrames.
 
     Parameters
     ----------
@@ -203,18 +209,14 @@ def run_digital(designs: Sequence[tuple[str, str, Mapping[str, Any]]], plants: M
         Plant id -> the nominal ``GeneralizedPlant``.
     out_dir : path
     quick : bool
-        Coarser scans and bisections, no Tustin comparison, and no sampled
-        nonlinear runs (they take about 5 s of CPU per simulated 10 s at 1 kHz).
+        Coarser scans and bisections, and no Tustin comparison.
     n_jobs : int
         Worker processes.
-    nonlinear_plant : str or None
-        The plant id whose designs run on the nonlinear arm (the default
-        two-link linearisation), or None.
 
     Returns
     -------
     dict
-        ``"sampled"``, ``"indices"`` and ``"nonlinear_sampled"`` DataFrames.
+        ``"sampled"`` and ``"indices"`` DataFrames.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -231,21 +233,46 @@ def run_digital(designs: Sequence[tuple[str, str, Mapping[str, Any]]], plants: M
     indices = pd.DataFrame(irows).reindex(columns=list(INDEX_COLUMNS))
     sampled.to_csv(out / "sampled.csv", index=False)
     indices.to_csv(out / "indices.csv", index=False)
-    frames = {"sampled": sampled, "indices": indices}
-    nl = [(p, m, rec) for p, m, rec in designs if p == nonlinear_plant] if not quick else []
-    if nl:
-        rates, t_final = RATES_HZ, 10.0
-        ntasks = [(k, rec, r, t_final) for k, ((_, _, rec), r) in enumerate((d, r) for d in nl for r in rates)]
-        nres = sorted(_map(_sampled_tracking_task, ntasks, n_jobs), key=lambda r: r[0])
-        rows = []
-        for (k, met, err), (_, rec, rate, _) in zip(nres, ntasks):
-            name = nl[k // len(rates)][1]
-            if err:
-                log.warning("sampled tracking: %s at %d Hz failed: %s", name, rate, err)
-            rows.append({"method": name, "rate_Hz": rate, "t_final": t_final, **met})
-        frames["nonlinear_sampled"] = pd.DataFrame(rows)
-        frames["nonlinear_sampled"].to_csv(out / "nonlinear_sampled.csv", index=False)
-    return frames
+    return {"sampled": sampled, "indices": indices}
+
+
+def run_sampled_tracking(designs: Sequence[tuple[str, Mapping[str, Any]]], out_dir: str | Path, *,
+                         rates: Sequence[int] = RATES_HZ, t_final: float = SAMPLED_T_FINAL,
+                         n_jobs: int = 1) -> pd.DataFrame:
+    """Every two-link design on the nonlinear arm with the controller sampled at ``rates``: ``nonlinear_sampled.csv``.
+
+    Parameters
+    ----------
+    designs : sequence of (method id, controller record)
+        Designs on the default two-link plant (the nonlinear arm is its origin).
+    out_dir : path
+    rates : sequence of int
+        Sample rates (Hz), default :data:`RATES_HZ`.
+    t_final : float
+        Simulated time (s), default :data:`SAMPLED_T_FINAL`.
+    n_jobs : int
+        Worker processes.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per design and rate: the tracking metrics of
+        :attr:`lmispr.simulate.TrackingResult.metrics`, the status, the
+        discrete SPR verdict of the sampled controller and the seconds.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = [(k, rec, r, float(t_final)) for k, ((_, rec), r) in enumerate((d, r) for d in designs for r in rates)]
+    res = sorted(_map(_sampled_tracking_task, tasks, n_jobs), key=lambda r: r[0])
+    rows = []
+    for (k, met, err), (_, _, rate, _) in zip(res, tasks):
+        name = designs[k // len(rates)][0]
+        if err:
+            log.warning("sampled tracking: %s at %d Hz failed: %s", name, rate, err)
+        rows.append({"method": name, "rate_Hz": rate, "t_final": t_final, **met})
+    df = pd.DataFrame(rows)
+    df.to_csv(out / "nonlinear_sampled.csv", index=False)
+    return df
 
 
 # ------------------------------------------------------------------------------ structural damping
@@ -354,9 +381,6 @@ def _report_section(frames: Mapping[str, pd.DataFrame], seconds: float) -> str:
              "are certified lower bounds; `theorem` is Khalil's Thm. 6.3 with them.", "",
              "### Sampled data (`sampled.csv`)", "", markdown_table(frames["sampled"]), "",
              "### Passivity indices (`indices.csv`)", "", markdown_table(frames["indices"]), ""]
-    if "nonlinear_sampled" in frames:
-        lines += ["### Nonlinear two-link tracking with a sampled controller (`nonlinear_sampled.csv`)", "",
-                  markdown_table(frames["nonlinear_sampled"]), ""]
     return "\n".join(lines)
 
 
@@ -364,32 +388,45 @@ def run_digital_step(result: Any, *, quick: bool, n_jobs: int, record: Any) -> l
     """The study hook: run :func:`run_digital` on a ``StudyResult`` and add its report section."""
     t0 = time.perf_counter()
     designs = [(o.plant, o.method, record(o)) for o in result.outcomes if o.status == "ok" and o.result is not None]
-    nl = "two-link" if ("two-link" in result.plant_specs and not result.plant_specs["two-link"].kwargs
-                        and result.plant_specs["two-link"].source_file is None) else None
-    frames = run_digital(designs, result.plants, result.out, quick=quick, n_jobs=n_jobs, nonlinear_plant=nl)
+    frames = run_digital(designs, result.plants, result.out, quick=quick, n_jobs=n_jobs)
     seconds = time.perf_counter() - t0
     result.sections["digital"] = _report_section(frames, seconds)
     log.info("digital implementation and passivity indices done in %.1f s", seconds)
-    return [result.out / f for f in ("sampled.csv", "indices.csv", "nonlinear_sampled.csv")
-            if (result.out / f).is_file()]
+    return [result.out / f for f in ("sampled.csv", "indices.csv") if (result.out / f).is_file()]
 
 
 def main(argv: Sequence[str] | None = None) -> pd.DataFrame:
-    """``python -m studies.digital --damping [--kp K]``: the two-link damping table of the README."""
+    """``python -m studies.digital --damping [--kp K]`` or ``--tracking RESULTS [--jobs N]``.
+
+    ``--damping``: the two-link damping table of the README (Kp default: the
+    paper-third-order design's). ``--tracking RESULTS``: the study's two-link
+    controllers (``RESULTS/controllers/two-link__*.json``) on the nonlinear arm
+    with sampled controllers; writes ``RESULTS/nonlinear_sampled.csv``.
+    """
     import argparse
+    import json
 
     ap = argparse.ArgumentParser(prog="python -m studies.digital", description=main.__doc__.splitlines()[0])
-    ap.add_argument("--kp", type=float, default=None, help="prewrap gain (default: the study's paper-third-order Kp)")
+    ap.add_argument("--damping", action="store_true")
+    ap.add_argument("--kp", type=float, default=None, help="prewrap gain for --damping")
+    ap.add_argument("--tracking", metavar="RESULTS", default=None, help="a study output directory")
+    ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args(argv)
-    Kp = args.kp
-    if Kp is None:
-        from lmispr.design import sqp
-        from lmispr.plants import two_link
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.tracking is not None:
+        files = sorted(Path(args.tracking, "controllers").glob("two-link__*.json"))
+        designs = [(f.stem.split("__", 1)[1], json.loads(f.read_text())) for f in files]
+        df = run_sampled_tracking(designs, args.tracking, n_jobs=args.jobs)
+    else:
+        Kp = args.kp
+        if Kp is None:
+            from lmispr.design import sqp
+            from lmispr.plants import two_link
 
-        Kp = np.asarray(sqp.design_third_order(two_link(), quick=True).Kp).tolist()
-    df = two_link_damping_table(Kp)
-    with pd.option_context("display.width", 200, "display.max_columns", 20):
+            Kp = np.asarray(sqp.design_third_order(two_link(), quick=True).Kp).tolist()
+        df = two_link_damping_table(Kp)
         print(f"Kp = {Kp}")
+    with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(df.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     return df
 

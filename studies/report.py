@@ -492,8 +492,8 @@ def write_report(result: "StudyResult") -> Path:
               "- `ritz_evolution.csv`: the order evolution of the Ritz-type methods;",
               "- `robustness.csv`: J2 and stability on the tip-mass grid;",
               "- `nonlinear.csv`: the two-link designs on the nonlinear arm (when that step ran);",
-              "- `sampled.csv`, `indices.csv`, `nonlinear_sampled.csv`: sample-period limits, passivity indices and "
-              "the sampled controllers on the nonlinear arm (`studies.digital`, when that step ran);",
+              "- `sampled.csv`, `indices.csv`: sample-period limits, 1 kHz discrete SPR counterparts and passivity "
+              "indices (`studies.digital`, when that step ran);",
               "- `figures/*.png`; `study.log`.", ""]
     p = out / "report.md"
     p.write_text("\n".join(lines), encoding="utf-8")

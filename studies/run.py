@@ -86,7 +86,7 @@ def _run_digital(result: "StudyResult", *, quick: bool, n_jobs: int,
 
 
 def _clean_outputs(out: Path) -> None:
-    for stale in ("nonlinear.csv", "sampled.csv", "indices.csv", "nonlinear_sampled.csv"):
+    for stale in ("nonlinear.csv", "sampled.csv", "indices.csv"):
         (out / stale).unlink(missing_ok=True)
     for sub, pattern in (("plants", "*.json"), ("controllers", "*.json"), ("figures", "*.png")):
         d = out / sub
@@ -137,8 +137,8 @@ def run_study(plants: Iterable[str] | None = None, methods: Iterable[str] | None
     digital : bool
         Run :mod:`studies.digital` on every design: ``sampled.csv``
         (``dt_max_stable``, ``dt_max_5pct``, the 1 kHz discrete SPR
-        counterpart), ``indices.csv`` (passivity indices and the index
-        theorem) and ``nonlinear_sampled.csv`` (default True).
+        counterpart) and ``indices.csv`` (passivity indices and the index
+        theorem) (default True).
     command : str, optional
         The command line, recorded in ``report.md``.
     timeout : float or None

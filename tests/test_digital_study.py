@@ -24,8 +24,7 @@ REC_B1 = {"Ac": [[-2.0]], "Bc": [[1.0]], "Cc": [[3.0]], "Kp": None, "order": 1, 
 def frames(tmp_path_factory):
     out = tmp_path_factory.mktemp("digital")
     plants = {"single-link": lmispr.plants.single_link(), "beam1": lmispr.plants.pinned_beam(example=1)}
-    fr = run_digital([("single-link", "fo", REC_SL), ("beam1", "fo", REC_B1)], plants, out, quick=True,
-                     nonlinear_plant=None)
+    fr = run_digital([("single-link", "fo", REC_SL), ("beam1", "fo", REC_B1)], plants, out, quick=True)
     return fr, out, plants
 
 
@@ -33,7 +32,7 @@ def test_files_and_columns(frames):
     fr, out, _ = frames
     s, i = pd.read_csv(out / "sampled.csv"), pd.read_csv(out / "indices.csv")
     assert list(s.columns) == list(SAMPLED_COLUMNS) and list(i.columns) == list(INDEX_COLUMNS)
-    assert len(s) == len(i) == 2 and "nonlinear_sampled" not in fr
+    assert len(s) == len(i) == 2 and set(fr) == {"sampled", "indices"}
 
 
 def test_sampled_columns_agree_with_the_library(frames):
@@ -88,3 +87,14 @@ def test_two_link_channel_cb_is_not_symmetric_at_mu_08():
     assert rho.value == -math.inf and rho.refutation is not None and rho.refutation.verify()
     lam_f = np.linalg.eigvals(modal_damping(base, arm, 0.01, THETA_B).A)
     assert np.sum(lam_f.real < -1e-6) == 8                     # the four flexible modes are damped
+
+
+def test_sampled_tracking_table(tmp_path):
+    from studies.digital import run_sampled_tracking
+
+    rec = {"Ac": (-50.0 * np.eye(2)).tolist(), "Bc": np.eye(2).tolist(), "Cc": (500.0 * np.eye(2)).tolist(),
+           "Kp": 40.0, "order": 2}
+    df = run_sampled_tracking([("fo", rec)], tmp_path, rates=(1000, 200), t_final=0.3)
+    assert (tmp_path / "nonlinear_sampled.csv").is_file()
+    assert df["rate_Hz"].tolist() == [1000, 200] and set(df["discrete_verdict"]) == {"certified"}
+    assert df.loc[0, "status"] == "completed" and df.loc[0, "max_tip_error"] < 0.05
