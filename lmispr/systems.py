@@ -380,7 +380,8 @@ def _control_dt(sys: Any) -> Any:
     return None
 
 
-def _from_control(sys: Any, name: str, allow_discrete: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _from_control(sys: Any, name: str,
+                  allow_discrete: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     import control
 
     dt = _control_dt(sys)

@@ -1,4 +1,4 @@
-"""The study's digital-implementation and passivity-index step: ``sampled.csv``, ``indices.csv``, ``nonlinear_sampled.csv``.
+"""The study's digital-implementation and passivity-index step: ``sampled.csv`` and ``indices.csv``.
 
 For every design of the study (every successful job):
 

@@ -46,7 +46,8 @@ Schur stable, and it is not PR either unless both poles are lossless).
 ``I + s A``; its relative error is about ``eps / rcond(I + s A)``, recorded in
 :attr:`CayleyImage.rcond`. Entries of ``D_c`` below the rounding error of
 ``D - C (I + s A)^-1 B`` are set to zero (they are zero to working precision,
-and their sign would otherwise decide the image at infinite frequency). The certifier therefore never trusts the image: a
+and their sign would otherwise decide the image at infinite frequency).
+The certifier therefore never trusts the image: a
 certificate is re-checked on the discrete KYP matrix of the data as given
 (:mod:`lmispr.certify.discrete_check`), and a refutation witness is
 re-evaluated on ``G(exp(j theta))`` itself.

@@ -327,7 +327,8 @@ def _search(test: Callable[[float], bool | None], x0: float, step: float, max_do
     """A bracket ``(lo, hi)`` with ``test(lo)`` True and ``test(hi)`` not, by doubling steps from ``x0``.
 
     ``lo`` is None when no point down to ``x0 - step 2^max_doublings`` holds (the index is
-    reported as ``-inf``: none was found down to there); ``hi`` is then the lowest point tried. ``hi`` is ``inf`` when every point up to
+    reported as ``-inf``: none was found down to there); ``hi`` is then the lowest point tried.
+    ``hi`` is ``inf`` when every point up to
     ``x0 + step 2^max_doublings`` holds.
     """
     n = 1

@@ -156,8 +156,9 @@ def simulate_sampled_tracking(arm: TwoLinkArm | None, controller: Any, Kp: Any =
     return replace(res, tau=tau, tau_ff=tau_ff, tau_fb=tau_fb, xc=xi)
 
 
-def _run(cl: TrackingLoop, z0: np.ndarray, mats: tuple[np.ndarray, ...], Kp: np.ndarray, h: float, t_grid: np.ndarray, rtol: float,
-         atol: np.ndarray, diverged: Any, started: float, max_seconds: float) -> tuple[str, str, np.ndarray, tuple, int]:
+def _run(cl: TrackingLoop, z0: np.ndarray, mats: tuple[np.ndarray, ...], Kp: np.ndarray, h: float,
+         t_grid: np.ndarray, rtol: float, atol: np.ndarray, diverged: Any, started: float,
+         max_seconds: float) -> tuple[str, str, np.ndarray, tuple, int]:
     """Integrate between samples with the held torque; fill the output grid (states and held signals)."""
     N, arm, K = cl.N, cl.arm, cl.K
     nc = mats[0].shape[0]
@@ -199,7 +200,8 @@ def _run(cl: TrackingLoop, z0: np.ndarray, mats: tuple[np.ndarray, ...], Kp: np.
             status, message = "diverged", why
             break
         if time.perf_counter() - started > max_seconds:
-            status, message = "budget", f"wall-clock budget max_seconds = {max_seconds:g} s exhausted at t = {tk1:.6g} s"
+            status = "budget"
+            message = f"wall-clock budget max_seconds = {max_seconds:g} s exhausted at t = {tk1:.6g} s"
             break
     if status == "completed":
         Z[-1] = z
