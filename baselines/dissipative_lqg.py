@@ -64,11 +64,12 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.optimize import minimize
 
+from lmispr.design.reduction import reducible_design
 from lmispr.design.result import DesignResult, NotApplicable, make_result
 from lmispr.h2 import h2_norm
+from lmispr.matrix_equations import solve_care
 from lmispr.plant import GeneralizedPlant
 from lmispr.systems import as_symmetric
 
@@ -187,7 +188,7 @@ def _check_plant_kyp(pw: GeneralizedPlant, P0: np.ndarray, rtol: float) -> None:
 
 
 def _care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    X = sla.solve_continuous_are(A, B, _sym(Q), _sym(R))
+    X = solve_care(A, B, _sym(Q), _sym(R))
     return _sym(X)
 
 
@@ -348,6 +349,7 @@ def _optimise_variant(plant: GeneralizedPlant, P0: np.ndarray, Kp0: np.ndarray |
     return best
 
 
+@reducible_design(1e-5, full_only=("plant_kyp",))
 def design_dissipative_lqg(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, variant: str = "best",
                            kp: Any = "outer", plant_kyp: Any = None, n_starts: int = 3, maxiter: int = 200,
                            margin: float = 1e-3, kyp_rtol: float = 1e-6, realization: str = "kyp-balanced",
@@ -396,6 +398,17 @@ def design_dissipative_lqg(plant: GeneralizedPlant, *, quick: bool = False, seed
         Run :func:`lmispr.certify.certify_spr` on the result (default True).
     certify_options : dict, optional
         Passed to ``certify_pr``.
+    design_model : {"auto", "full", "reduced"}, int or DesignModel
+        The design model (:func:`lmispr.design.reduction.resolve_design_model`).
+        ``"auto"`` (default) designs on a modal truncation when the plant has
+        more than 30 states and a model of at most 40 states meets
+        ``design_tol``; the controller is then evaluated (``J2``) and certified
+        on the full plant, and ``info["design_model"]`` records the model.
+        ``"full"`` designs on the plant itself. A given ``plant_kyp``
+        refers to the full plant's states, so it implies ``"full"``.
+    design_tol : float, optional
+        The relative LQG loss on the full plant allowed for the design model
+        (default 1e-5).
 
     Returns
     -------

@@ -104,6 +104,7 @@ import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
 from lmispr.design.lqg import starting_kp
+from lmispr.design.reduction import reducible_design
 from lmispr.design.result import DesignResult, NotApplicable, make_result, require_square_plant
 from lmispr.h2 import h2_norm
 from lmispr.plant import GeneralizedPlant
@@ -736,6 +737,7 @@ def _best_over_kp(plant: GeneralizedPlant, Kp0: np.ndarray | None, strategy: str
     return best[0], best[1], trace
 
 
+@reducible_design(1e-4)
 def design_geromel_gapski(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0,
                           structure: str = "best", kp: Any = "outer", alpha: float | str = "search",
                           margin: float = 1e-3, solver: str = "CLARABEL",
@@ -793,6 +795,17 @@ def design_geromel_gapski(plant: GeneralizedPlant, *, quick: bool = False, seed:
         (``x_observer = T x_exported``).
     certify : bool
         Run :func:`lmispr.certify.certify_spr` on the result (default True).
+    design_model : {"auto", "full", "reduced"}, int or DesignModel
+        The design model (:func:`lmispr.design.reduction.resolve_design_model`).
+        ``"auto"`` (default) designs on a modal truncation when the plant has
+        more than 30 states and a model of at most 40 states meets
+        ``design_tol``; the controller is then evaluated (``J2``) and certified
+        on the full plant, and ``info["design_model"]`` records the model.
+        ``"full"`` designs on the plant itself.
+    design_tol : float, optional
+        The relative LQG loss on the full plant allowed for the design model
+        (default 1e-4: the SDP's Gramian bounds grow more conservative with more states, so fewer modes cost
+        nothing).
 
     Returns
     -------

@@ -56,6 +56,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from lmispr.design.reduction import reducible_design
 from lmispr.design.result import DesignResult, make_result, require_square_plant
 from lmispr.plant import GeneralizedPlant
 
@@ -66,6 +67,7 @@ from .lqg import lqg
 __all__ = ["design_shimomura_pullen"]
 
 
+@reducible_design(1e-4)
 def design_shimomura_pullen(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0,
                             kp: Any = "outer", max_iter: int = 50, rtol: float = 1e-6, search_alpha: bool = True,
                             margin: float = 1e-3,
@@ -98,6 +100,16 @@ def design_shimomura_pullen(plant: GeneralizedPlant, *, quick: bool = False, see
         As in :func:`~baselines.geromel_gapski.design_geromel_gapski`.
     certify : bool
         Run :func:`lmispr.certify.certify_spr` on the result (default True).
+    design_model : {"auto", "full", "reduced"}, int or DesignModel
+        The design model (:func:`lmispr.design.reduction.resolve_design_model`).
+        ``"auto"`` (default) designs on a modal truncation when the plant has
+        more than 30 states and a model of at most 40 states meets
+        ``design_tol``; the controller is then evaluated (``J2``) and certified
+        on the full plant, and ``info["design_model"]`` records the model.
+        ``"full"`` designs on the plant itself.
+    design_tol : float, optional
+        The relative LQG loss on the full plant allowed for the design model
+        (default 1e-4, as for ``geromel-gapski``).
 
     Returns
     -------
@@ -132,7 +144,7 @@ def design_shimomura_pullen(plant: GeneralizedPlant, *, quick: bool = False, see
         max_iter = min(max_iter, 6)
     start = design_geromel_gapski(plant, quick=quick, kp=kp, alpha="search" if search_alpha else 1.0,
                                   margin=margin, solver=solver, solver_options=solver_options, reg=reg,
-                                  realization="observer", certify=False)
+                                  realization="observer", certify=False, design_model="full")
     Kp = None if start.Kp is None else np.asarray(start.Kp)
     K = np.asarray(start.info["K"])
     L = np.asarray(start.info["L"])

@@ -10,8 +10,10 @@ For the generalized plant of eq. (4) under the paper's Section 4 assumptions
   because ``z`` penalises the total command ``u = -Kp Cp x + u'``;
 * ``L = Y C2' V^-1``, ``V = D21 D21'`` and ``AY + YA' - Y C2' V^-1 C2 Y + B1 B1' = 0``.
 
-Both Riccati equations are solved by :func:`scipy.linalg.solve_continuous_are`,
-then refined by one Newton (Kleinman) step when that lowers the residual.
+Both Riccati equations are solved by :func:`lmispr.matrix_equations.solve_care`
+(the ordered Schur form of the Hamiltonian, checked, with
+:func:`scipy.linalg.solve_continuous_are` as the fallback), then refined by one
+Newton (Kleinman) step when that lowers the residual.
 Its ``J2`` bounds from below every controller of any order on the same
 (prewrapped) plant, SPR or not.
 """
@@ -28,6 +30,7 @@ from scipy.optimize import minimize
 
 from .result import DesignResult, NotApplicable, make_result
 from ..h2 import h2_norm_and_gradient
+from ..matrix_equations import solve_care
 from ..plant import GeneralizedPlant, as_kp
 from ..systems import as_real_number, as_real_vector
 
@@ -116,8 +119,8 @@ def lqg(plant: GeneralizedPlant, Kp: Any = None) -> LQGSolution:
     S = C1.T @ plant.D12
     V = plant.D21 @ plant.D21.T
     try:
-        X = sla.solve_continuous_are(A, B2, C1.T @ C1, R, s=S)
-        Y = sla.solve_continuous_are(A.T, C2.T, B1 @ B1.T, V)
+        X = solve_care(A, B2, C1.T @ C1, R, S)
+        Y = solve_care(A.T, C2.T, B1 @ B1.T, V)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ValueError(f"the H2 Riccati equations of plant {plant.name!r} have no stabilising solution"
                          f"{'' if Kp is None else ' at this Kp'} (is the plant stabilisable and detectable? "

@@ -49,6 +49,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack
 
+from ..matrix_equations import solve_care
 from ..plant import GeneralizedPlant
 from ..certify.realization import balance_realization
 from ._base import (
@@ -178,7 +179,7 @@ class StateSpaceParameterization(Parameterization):
         Ap = self._A if K is None else self._A - self._B2 @ K @ self._Cp
         B2 = self._B2
         try:
-            X = sla.solve_continuous_are(Ap, B2, np.diag(q), np.diag(r))
+            X = solve_care(Ap, B2, np.diag(q), np.diag(r))
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise StateSpaceError(f"the Riccati equation has no stabilising solution at this design vector: {exc}"
                                   ) from exc

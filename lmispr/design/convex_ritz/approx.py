@@ -11,6 +11,7 @@ import numpy as np
 
 from ...h2 import h2_norm
 from ...plant import GeneralizedPlant
+from ..reduction import reducible_design
 from ..result import DesignResult, NotApplicable, make_result, require_square_plant
 from ._options import check_options, check_order, check_positive, check_solvers
 from .._solve import SolveResult, solve_problem
@@ -164,6 +165,7 @@ APPROX_OPTIONS: dict[str, Any] = {
 }
 
 
+@reducible_design(1e-5, full_only=("reference",))
 def design_convex_ritz_approx(plant: GeneralizedPlant, *, N: int | None = None, quick: bool = False,
                               seed: int = 0, **options: Any) -> DesignResult:
     """Method ``convex-ritz-approx``: the optimal SPR Ritz approximation of the H2-optimal controller.
@@ -214,6 +216,17 @@ def design_convex_ritz_approx(plant: GeneralizedPlant, *, N: int | None = None, 
             failed status never counts as feasible.
         ``certify`` : bool
             Certify the result with ``certify_spr`` (default True).
+        ``design_model`` : {"auto", "full", "reduced"}, int or DesignModel
+            The design model (:func:`lmispr.design.reduction.resolve_design_model`).
+            ``"auto"`` (default) designs on a modal truncation when the plant
+            has more than 30 states and a model of at most 40 states meets
+            ``design_tol``; the controller is then evaluated (``J2``) and
+            certified on the full plant, and ``info["design_model"]`` records
+            the model. ``"full"`` designs on the plant itself. A given ``reference`` is a controller
+            of the full plant, so it implies ``"full"``.
+        ``design_tol`` : float, optional
+            The relative LQG loss on the full plant allowed for the design
+            model (default 1e-5).
 
     Returns
     -------

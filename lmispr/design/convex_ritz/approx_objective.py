@@ -9,6 +9,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ...h2 import h2_norm
+from ...matrix_equations import SylvesterSolver
 from ...parameterizations.ritz import ritz_realization
 from ...plant import GeneralizedPlant, as_kp
 from ...systems import StateSpaceData, as_controller
@@ -127,6 +128,8 @@ class ApproxObjective:
                     raise ValueError("the closed loop of the reference controller is not stable")
                 Qoo = sla.solve_continuous_lyapunov(Om.A.T, -Om.C.T @ Om.C)
                 self._R = Om.B.T @ (0.5 * (Qoo + Qoo.T)) + Om.D.T @ Om.C
+                # The Schur form of the fixed Om.A (about 4n states) is computed once for all poles.
+                self._sylvester = SylvesterSolver(Om.A)
             self._DD = Om.D.T @ Om.D
 
     def _phi(self, a: float, N: int) -> StateSpaceData:
@@ -147,7 +150,7 @@ class ApproxObjective:
             Om = self.omega
             rhs = X.C.T @ self._DD @ X.C
             if Om.A.shape[0]:
-                Y = sla.solve_sylvester(X.A.T, Om.A, -X.C.T @ self._R)
+                Y = self._sylvester.solve(X.A.T, -X.C.T @ self._R)
                 YBC = Y @ Om.B @ X.C
                 rhs = rhs + YBC + YBC.T
             Z = sla.solve_continuous_lyapunov(X.A.T, -rhs)

@@ -12,6 +12,7 @@ import numpy as np
 from ...h2 import h2_norm
 from ...parameterizations.ritz import ritz_realization
 from ...plant import GeneralizedPlant, as_kp
+from ..reduction import reducible_design
 from ..result import DesignResult, NotApplicable, make_result, require_square_plant
 from ._options import check_options, check_order, check_positive, check_solvers
 from .approx import APPROX_OPTIONS, approx_context
@@ -75,6 +76,22 @@ _SCP_OPTIONS: dict[str, Any] = {
 }
 
 
+def _evolution_on_plant(info: Mapping[str, Any], plant: GeneralizedPlant) -> dict[str, Any]:
+    """``info`` with the ``J2`` of every order of the sweep re-evaluated on ``plant`` (the full plant)."""
+    out = dict(info)
+    rows = []
+    for e in info.get("evolution") or ():
+        e = dict(e)
+        Cc = np.atleast_2d(np.asarray(e["h"], dtype=float)) if "h" in e else np.hstack(
+            [np.asarray(H, dtype=float) for H in e["H"]])
+        e["J2_design_model"] = e.get("J2")
+        e["J2"] = float(h2_norm(plant, ritz_controller(float(e["a"]), Cc), e.get("Kp")))
+        rows.append(e)
+    out["evolution"] = rows
+    return out
+
+
+@reducible_design(1e-5, rescore=_evolution_on_plant)
 def design_convex_ritz_scp(plant: GeneralizedPlant, *, N: int | None = None, quick: bool = False,
                            seed: int = 0, **options: Any) -> DesignResult:
     """Method ``convex-ritz-scp``: sequential convex programming on the true ``J2``, SPR at every iterate.
@@ -165,6 +182,18 @@ def design_convex_ritz_scp(plant: GeneralizedPlant, *, N: int | None = None, qui
             failed status is never accepted.
         ``certify`` : bool
             Certify the result with ``certify_spr`` (default True).
+        ``design_model`` : {"auto", "full", "reduced"}, int or DesignModel
+            The design model (:func:`lmispr.design.reduction.resolve_design_model`).
+            ``"auto"`` (default) designs on a modal truncation when the plant
+            has more than 30 states and a model of at most 40 states meets
+            ``design_tol``; the controller is then evaluated (``J2``) and
+            certified on the full plant, and ``info["design_model"]`` records
+            the model. ``"full"`` designs on the plant itself. On a design model the ``J2`` of every
+            order in ``info["evolution"]`` is re-evaluated on the full plant
+            (the model's value is kept as ``J2_design_model``).
+        ``design_tol`` : float, optional
+            The relative LQG loss on the full plant allowed for the design
+            model (default 1e-5).
 
     Returns
     -------

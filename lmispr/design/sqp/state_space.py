@@ -10,6 +10,7 @@ import numpy as np
 from ...h2 import h2_norm
 from ...parameterizations import StateSpaceError, StateSpaceParameterization
 from ...plant import GeneralizedPlant
+from ..reduction import reducible_design
 from ..result import DesignResult, NotApplicable, require_square_plant
 from .bounds import kp_bounds
 from .driver import best_run, perturbations, settings_for, try_optimize
@@ -42,6 +43,7 @@ def _state_space_start(plant: GeneralizedPlant, par: StateSpaceParameterization,
     return best[1], best[0]
 
 
+@reducible_design(1e-5)
 def design_state_space(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, certify: bool = True,
                        tol: float | None = None, maxiter: int | None = None, n_random: int | None = None,
                        kp_max: float | None = None, **certify_kwargs: Any) -> DesignResult:
@@ -72,6 +74,17 @@ def design_state_space(plant: GeneralizedPlant, *, quick: bool = False, seed: in
     kp_max : float, optional
         Upper bound on ``Kp`` (SISO; its ``L D L'`` pivots for MIMO, see
         :func:`kp_bounds`). Default None: ``Kp`` is free, as in the paper.
+    design_model : {"auto", "full", "reduced"}, int or DesignModel
+        The design model (:func:`lmispr.design.reduction.resolve_design_model`).
+        ``"auto"`` (default) designs on a modal truncation when the plant has
+        more than 30 states and a model of at most 40 states meets
+        ``design_tol``; the controller is then evaluated (``J2``) and certified
+        on the full plant, and ``info["design_model"]`` records the model.
+        ``"full"`` designs on the plant itself. On a reduced model the controller
+        order is twice the number of kept modes.
+    design_tol : float, optional
+        The relative LQG loss on the full plant allowed for the design model
+        (default 1e-5).
 
     Notes
     -----
