@@ -2,12 +2,14 @@
 
 * :func:`solve_care`: the stabilising solution of the continuous algebraic
   Riccati equation (CARE) from the ordered real Schur form of its ``2n x 2n``
-  Hamiltonian. That is 4 to 5 times cheaper than
-  :func:`scipy.linalg.solve_continuous_are`, which works on the
-  ``(2n + m)``-dimensional extended pencil with QZ. The result is accepted
-  only when the relative residual of the equation is below ``rtol`` and the
-  closed loop is stable; otherwise scipy's solver is used, so the result is
-  never less accurate than scipy's.
+  Hamiltonian, after a power-of-two diagonal balancing of the state and
+  followed by one Newton (Kleinman) step. On the pinned beams that is 3 to
+  6 times cheaper than :func:`scipy.linalg.solve_continuous_are` (which works
+  on the ``(2n + m)``-dimensional extended pencil with QZ) and has a smaller
+  residual. The result is accepted only when the relative residual of the
+  equation is below ``rtol`` and the closed loop is stable; otherwise
+  scipy's solver is used (on the manipulators, whose matrices span eleven
+  orders of magnitude, that is the usual case).
 * :class:`SylvesterSolver`: ``A X + X B = C`` for many ``A`` and ``C`` with
   the same ``B``, whose real Schur form is computed once (scipy's
   :func:`~scipy.linalg.solve_sylvester` recomputes both Schur forms on every
@@ -57,21 +59,33 @@ def _hamiltonian_care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
     n = A.shape[0]
     try:
         Rc = sla.cho_factor(R)
-        RiBt = sla.cho_solve(Rc, B.T)
+        # x = D x~ with the power-of-two balancing D of A (exact): X = D^-1 X~ D^-1.
+        _, (d, _) = sla.matrix_balance(A, permute=False, separate=True)
         RiSt = sla.cho_solve(Rc, S.T)
-        Abar = A - B @ RiSt
-        Qbar = Q - S @ RiSt
-        G = B @ RiBt
+        Abar = (A - B @ RiSt) / d[:, None] * d[None, :]
+        Qbar = (Q - S @ RiSt) * d[:, None] * d[None, :]
+        Bd = B / d[:, None]
+        G = Bd @ sla.cho_solve(Rc, Bd.T)
         H = np.block([[Abar, -0.5 * (G + G.T)], [-0.5 * (Qbar + Qbar.T), -Abar.T]])
-        T, Z, sdim = sla.schur(H, output="real", sort="lhp")
+        _, Z, sdim = sla.schur(H, output="real", sort="lhp")
         if sdim != n:
             return None
-        U11, U21 = Z[:n, :n], Z[n:, :n]
-        X = np.linalg.solve(U11.T, U21.T).T
+        X = np.linalg.solve(Z[:n, :n].T, Z[n:, :n].T).T / d[:, None] / d[None, :]
+        X = 0.5 * (X + X.T)
+        if not np.all(np.isfinite(X)):
+            return None
+        # One Newton (Kleinman) step: (A - B K)' dX + dX (A - B K) = -residual; kept if it helps.
+        K = sla.cho_solve(Rc, B.T @ X + S.T)
+        XBS = X @ B + S
+        res = A.T @ X + X @ A - XBS @ K + Q
+        dX = sla.solve_continuous_lyapunov((A - B @ K).T, -0.5 * (res + res.T))
+        Xn = X + 0.5 * (dX + dX.T)
     except (np.linalg.LinAlgError, ValueError):
         return None
-    X = 0.5 * (X + X.T)
-    if not np.all(np.isfinite(X)) or care_residual(A, B, Q, R, X, S) > rtol:
+    r0, r1 = care_residual(A, B, Q, R, X, S), care_residual(A, B, Q, R, Xn, S) if np.all(np.isfinite(Xn)) else np.inf
+    if r1 < r0:
+        X, r0 = Xn, r1
+    if r0 > rtol:
         return None
     K = sla.cho_solve(Rc, B.T @ X + S.T)
     if not float(np.max(np.linalg.eigvals(A - B @ K).real)) < 0:
@@ -84,7 +98,8 @@ def solve_care(A: Any, B: Any, Q: Any, R: Any, S: Any = None, *, rtol: float = C
 
     First by the ordered real Schur form of the Hamiltonian
     ``[[A - B R^-1 S', -B R^-1 B'], [-(Q - S R^-1 S'), -(A - B R^-1 S')']]``
-    (stable invariant subspace ``[U11; U21]``, ``X = U21 U11^-1``). That
+    of the diagonally balanced problem (stable invariant subspace
+    ``[U11; U21]``, ``X = U21 U11^-1``), refined by one Newton step. That
     solution is kept only if :func:`care_residual` is at most ``rtol`` and
     ``A - B R^-1 (B'X + S')`` is Hurwitz; otherwise (a badly scaled problem,
     eigenvalues of the Hamiltonian near the imaginary axis, an indefinite

@@ -1,8 +1,11 @@
-"""Running many jobs: serially, in ``spawn``-ed worker processes, or on a Dask cluster.
+"""Running many jobs: serially, in parallel child processes, or on a Dask cluster.
 
-:func:`execute` returns the outcomes in the order of the jobs; a job whose
-worker dies (a crashed process, a lost Dask worker) is reported with status
-``"error"``, and worker processes run with one BLAS thread each.
+:func:`execute` returns the outcomes in the order of the jobs. A job with a
+time limit runs in a child process that is killed when the limit expires
+(:mod:`studies.child`), serially, with ``n_jobs > 1`` (every job then runs in
+its own child) and on Dask alike; a job whose process dies (a crash, a lost
+Dask worker) is reported with status ``"error"``. Child processes run with
+one BLAS thread each.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ import sys
 import time
 from typing import Any, Iterator, Sequence
 
-from .jobs import Job, error_outcome, run_job
+from .child import run_job_in_child, run_job_limited
+from .jobs import Job, error_outcome
 from .results import JobOutcome
 
 __all__ = ["default_jobs", "execute"]
@@ -85,12 +89,14 @@ def execute(jobs: Sequence[Job], n_jobs: int = 1, dask_scheduler: Any = None, pr
     ----------
     jobs : sequence of Job
     n_jobs : int
-        1 runs in this process; more uses a ``ProcessPoolExecutor`` with
-        that many ``spawn``-ed workers (one BLAS thread each).
+        1 runs the jobs one after the other (in this process when they have
+        no time limit, else each in a killable child process); more runs up
+        to ``n_jobs`` child processes at a time (one BLAS thread each).
     dask_scheduler : str or distributed.Client, optional
         A scheduler address (``"tcp://host:8786"``) or a connected client;
         the jobs are then submitted to that cluster and ``n_jobs`` is
-        ignored. Needs the ``distributed`` extra, and the workers must be
+        ignored; each worker runs a job with a time limit in a child process
+        (a ``python -m studies.child`` subprocess from a daemonic worker). Needs the ``distributed`` extra, and the workers must be
         able to import ``studies`` and the method modules.
     progress : bool
         Show a tqdm progress bar (on stderr).
@@ -98,8 +104,9 @@ def execute(jobs: Sequence[Job], n_jobs: int = 1, dask_scheduler: Any = None, pr
     Returns
     -------
     list of JobOutcome
-        In the order of ``jobs``. A job whose worker dies (a crashed
-        process, a lost Dask worker) is reported with status ``"error"``.
+        In the order of ``jobs``. A job whose process dies (a crash, a lost
+        Dask worker) or overruns its time limit is reported with status
+        ``"error"``.
     """
     from tqdm.auto import tqdm
 
@@ -110,9 +117,10 @@ def execute(jobs: Sequence[Job], n_jobs: int = 1, dask_scheduler: Any = None, pr
         if dask_scheduler is not None:
             _execute_dask(jobs, outcomes, dask_scheduler, bar)
         elif n_jobs <= 1 or len(jobs) <= 1:
-            for i, job in enumerate(jobs):
-                outcomes[i] = run_job(job)
-                _log_outcome(outcomes[i], bar)
+            with _single_threaded_blas():
+                for i, job in enumerate(jobs):
+                    outcomes[i] = run_job_limited(job)
+                    _log_outcome(outcomes[i], bar)
         else:
             _execute_processes(jobs, outcomes, int(n_jobs), bar)
     return [o if o is not None else error_outcome(jobs[i], "the job produced no outcome")
@@ -120,47 +128,18 @@ def execute(jobs: Sequence[Job], n_jobs: int = 1, dask_scheduler: Any = None, pr
 
 
 def _execute_processes(jobs: list[Job], outcomes: list[JobOutcome | None], n_jobs: int, bar: Any) -> None:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
+    # n_jobs threads, each running its jobs one at a time in killable child processes
+    # (studies.child): the time limit holds inside C code, and a dying child loses only its job.
+    from concurrent.futures import ThreadPoolExecutor, as_completed
 
-    ctx = multiprocessing.get_context("spawn")
-    suspects: list[int] = []
-    with _single_threaded_blas(), ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)), mp_context=ctx) as pool:
-        try:
-            pool.submit(os.getpid).result()
-        except BrokenProcessPool:
-            # No worker can start (for example a __main__ read from stdin,
-            # which spawn cannot re-import): run the jobs here instead.
-            log.warning("worker processes cannot start here; running the %d job(s) in this process", len(jobs))
-            for i, job in enumerate(jobs):
-                outcomes[i] = run_job(job)
-                _log_outcome(outcomes[i], bar)
-            return
-        futures = {pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+    with _single_threaded_blas(), ThreadPoolExecutor(max_workers=min(n_jobs, len(jobs))) as pool:
+        futures = {pool.submit(run_job_in_child, job): i for i, job in enumerate(jobs)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:
                 outcomes[i] = fut.result()
-            except BrokenProcessPool:
-                suspects.append(i)
-                continue
             except Exception as exc:  # noqa: BLE001 - e.g. an outcome that failed to unpickle
                 outcomes[i] = error_outcome(jobs[i], f"{type(exc).__name__}: {exc}")
-            _log_outcome(outcomes[i], bar)
-    if suspects:
-        # A worker died and took the pool down: we do not know which job
-        # killed it, so rerun each unfinished job alone in a fresh process.
-        log.warning("a worker process died; rerunning %d unfinished job(s) one by one in fresh processes",
-                    len(suspects))
-        for i in sorted(suspects):
-            t0 = time.perf_counter()
-            try:
-                with _single_threaded_blas(), ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-                    outcomes[i] = pool.submit(run_job, jobs[i]).result()
-            except BrokenProcessPool:
-                outcomes[i] = error_outcome(jobs[i], "the worker process died (crash or out of memory)",
-                                             time.perf_counter() - t0)
             _log_outcome(outcomes[i], bar)
 
 
@@ -173,7 +152,7 @@ def _execute_dask(jobs: list[Job], outcomes: list[JobOutcome | None], scheduler:
     client = Client(scheduler) if own else scheduler
     try:
         token = f"{os.getpid()}-{time.time_ns()}"
-        futures = {client.submit(run_job, job, pure=False, key=f"lmispr-{job.key}-{token}"): i
+        futures = {client.submit(run_job_limited, job, pure=False, key=f"lmispr-{job.key}-{token}"): i
                    for i, job in enumerate(jobs)}
         for fut in as_completed(list(futures)):
             i = futures[fut]

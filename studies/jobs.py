@@ -8,7 +8,9 @@ outcome with status ``"error"`` and the message, and a method that does not
 fit the plant yields ``"not-applicable"``. Jobs carry only picklable
 specifications (dotted paths), so they run unchanged in worker processes or
 on a ``dask.distributed`` cluster (:mod:`studies.executors`).
-:func:`time_limit` is the per-job wall-time limit.
+:func:`time_limit` is the in-process (``SIGALRM``) limit; the study enforces
+``job.timeout`` by running the job in a child process that is killed
+(:mod:`studies.child`), which also stops code inside C extensions.
 """
 
 from __future__ import annotations
@@ -154,10 +156,12 @@ def run_job(job: Job) -> JobOutcome:
     :func:`tip_mass_sweep` (a failing sweep leaves the design intact and
     records ``robustness = {"error": ...}``).
 
-    With ``job.timeout`` set, a job that runs longer is stopped by
-    :func:`time_limit` and reported with status ``"error"`` and the message
-    ``"timed out after ... s"`` (the limit is not enforced where
-    :func:`timer_available` is False, for example in Dask worker threads).
+    With ``job.timeout`` set, a job that runs longer in *this* process is
+    stopped by :func:`time_limit` (between bytecodes only, and not where
+    :func:`timer_available` is False) and reported with status ``"error"``
+    and the message ``"timed out after ... s"``. The study runs such jobs
+    with :func:`studies.child.run_job_in_child` instead, whose limit holds
+    inside C code too.
 
     Examples
     --------
