@@ -6,10 +6,11 @@
   followed by one Newton (Kleinman) step. On the pinned beams that is 3 to
   6 times cheaper than :func:`scipy.linalg.solve_continuous_are` (which works
   on the ``(2n + m)``-dimensional extended pencil with QZ) and has a smaller
-  residual. The result is accepted only when the relative residual of the
-  equation is below ``rtol`` and the closed loop is stable; otherwise
-  scipy's solver is used (on the manipulators, whose matrices span eleven
-  orders of magnitude, that is the usual case).
+  residual (the balancing matters: without it the residual on a 100-state
+  beam is 1e-8 instead of 1e-16). The result is accepted only when the
+  relative residual of the equation is below ``rtol`` and the closed loop
+  is stable; otherwise scipy's solver is used (an indefinite ``R``,
+  eigenvalues of the Hamiltonian on or near the imaginary axis).
 * :class:`SylvesterSolver`: ``A X + X B = C`` for many ``A`` and ``C`` with
   the same ``B``, whose real Schur form is computed once (scipy's
   :func:`~scipy.linalg.solve_sylvester` recomputes both Schur forms on every

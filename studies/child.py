@@ -38,7 +38,7 @@ from typing import Any
 from .jobs import Job, error_outcome, run_job
 from .results import JobOutcome
 
-__all__ = ["PRELOAD", "run_job_in_child", "run_job_limited"]
+__all__ = ["PRELOAD", "STARTUP_SECONDS", "run_job_in_child", "run_job_limited"]
 
 log = logging.getLogger("studies")
 
@@ -46,6 +46,10 @@ log = logging.getLogger("studies")
 PRELOAD = ("numpy", "scipy.linalg", "cvxpy", "lmispr", "lmispr.certify", "lmispr.design.sqp",
            "lmispr.design.convex_ritz", "baselines.geromel_gapski", "baselines.shimomura_pullen",
            "baselines.dissipative_lqg", "baselines.static", "baselines.published", "studies.jobs")
+
+
+#: The cap on starting a child and importing the job's method module; the job's own limit starts after.
+STARTUP_SECONDS = 120.0
 
 
 def _context() -> Any:
@@ -56,18 +60,31 @@ def _context() -> Any:
     return multiprocessing.get_context("spawn")
 
 
+def _prepare(job: Job) -> None:
+    """Import the method's module before the clock starts (a failure is reported by run_job itself)."""
+    try:
+        job.method.resolve()
+    except Exception:  # noqa: BLE001
+        pass
+
+
 def _child(job: Job, conn: Any) -> None:
     """The child process: run the job (no in-process limit: the parent enforces it) and send the outcome."""
+    _prepare(job)
+    conn.send(("started", None))
     out = run_job(job)
     try:
-        conn.send(out)
+        conn.send(("outcome", out))
     except Exception as exc:  # noqa: BLE001 - an outcome that does not pickle
-        conn.send(error_outcome(job, f"the outcome could not be sent back: {type(exc).__name__}: {exc}",
-                                out.wall_seconds))
+        conn.send(("outcome", error_outcome(job, f"the outcome could not be sent back: {type(exc).__name__}: {exc}",
+                                            out.wall_seconds)))
     conn.close()
 
 
-def _timed_out(job: Job, seconds: float) -> JobOutcome:
+def _timed_out(job: Job, seconds: float, starting: bool = False) -> JobOutcome:
+    if starting:
+        return error_outcome(job, f"timed out: its process did not start within {STARTUP_SECONDS:g} s (killed)",
+                             seconds)
     return error_outcome(job, f"timed out after {job.timeout:g} s (the study's per-job time limit; its process "
                               f"was killed)", seconds)
 
@@ -84,7 +101,10 @@ def _daemonic() -> bool:
 def run_job_in_child(job: Job) -> JobOutcome:
     """Run ``job`` in a child process, killed when ``job.timeout`` (seconds; None: no limit) expires.
 
-    Never raises (except KeyboardInterrupt). The outcome of a killed job
+    The job's clock starts once the child is up and has imported the
+    method's module (that start has its own cap, :data:`STARTUP_SECONDS`);
+    ``wall_seconds`` of a killed job counts from the request. Never raises
+    (except KeyboardInterrupt). The outcome of a killed job
     has status ``"error"`` and the message ``"timed out after T s (the
     study's per-job time limit; its process was killed)"``; a child that
     dies gives ``"the worker process died (exit code ...)"``. If no child
@@ -116,11 +136,15 @@ def run_job_in_child(job: Job) -> JobOutcome:
         return run_job(job)
     send.close()
     try:
-        if not recv.poll(job.timeout):
+        if not recv.poll(STARTUP_SECONDS):
             proc.kill()
-            return _timed_out(job, time.perf_counter() - t0)
+            return _timed_out(job, time.perf_counter() - t0, starting=True)
         try:
-            return recv.recv()
+            recv.recv()                                   # "started": the job's clock starts now
+            if not recv.poll(job.timeout):
+                proc.kill()
+                return _timed_out(job, time.perf_counter() - t0)
+            return recv.recv()[1]
         except EOFError:
             proc.join(5.0)
             return _died(job, proc.exitcode, time.perf_counter() - t0)
@@ -141,6 +165,14 @@ def _run_in_subprocess(job: Job, inner: Job, t0: float) -> JobOutcome:
         with open(err_file, "wb") as err:
             proc = subprocess.Popen([sys.executable, "-m", "studies.child", str(job_file), str(out_file)],
                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err, env=env)
+            started = Path(str(out_file) + ".started")
+            t_start = time.perf_counter()
+            while not started.exists() and proc.poll() is None:
+                if time.perf_counter() - t_start > STARTUP_SECONDS:
+                    proc.kill()
+                    proc.wait()
+                    return _timed_out(job, time.perf_counter() - t0, starting=True)
+                time.sleep(0.02)
             try:
                 proc.wait(timeout=job.timeout)
             except subprocess.TimeoutExpired:
@@ -169,6 +201,8 @@ def run_job_limited(job: Job) -> JobOutcome:
 def _main(argv: list[str]) -> int:
     """``python -m studies.child JOB_PICKLE OUTCOME_PICKLE``: the subprocess form of the child."""
     job = pickle.loads(Path(argv[0]).read_bytes())
+    _prepare(job)
+    Path(argv[1] + ".started").touch()
     out = run_job(job)
     tmp = Path(argv[1]).with_suffix(".tmp")
     tmp.write_bytes(pickle.dumps(out))

@@ -103,7 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "ranked by closed-loop J2, with SPR certificates, tip-mass robustness, tables, figures "
                        "and report.md. Methods whose code is not available yet are skipped with a log line.")
     s.add_argument("--plants", nargs="+", metavar="PLANT",
-                   help=f"plant ids (space- or comma-separated; default all: {', '.join(REGISTRY.plants)})")
+                   help=f"plant ids (space- or comma-separated; default: "
+                        f"{', '.join(p.name for p in REGISTRY.select_plants())}; larger benchmarks run only "
+                        f"when named: {', '.join(p for p in REGISTRY.plants if not REGISTRY.plants[p].default)})")
     s.add_argument("--methods", nargs="+", metavar="METHOD",
                    help=f"method ids (default all registered: {', '.join(REGISTRY.methods)})")
     s.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")

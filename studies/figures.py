@@ -47,6 +47,8 @@ from lmispr.plotting import (
     plot_tip_mass_robustness,
 )
 
+from .fidelity import fidelity_figure
+
 if TYPE_CHECKING:  # pragma: no cover
     from .results import JobOutcome, StudyResult
 
@@ -272,6 +274,10 @@ def _ranking_figure(result: "StudyResult") -> Path | None:
     return _save(fig, result.out / "figures" / "ranking.png")
 
 
+def _fidelity_figure(result: "StudyResult") -> Path | None:
+    return fidelity_figure(result.outcomes, result.out / "figures" / "fidelity.png")
+
+
 def _draw(label: str, name: str, args: tuple[Any, ...], result: Any) -> tuple[str, list[Path], str]:
     """Draw one figure; returns (label, paths, error message or "")."""
     try:
@@ -300,6 +306,7 @@ def _figure_tasks(result: "StudyResult") -> list[tuple[str, str, tuple[Any, ...]
             if model.is_siso:
                 tasks += [(f"{plant}/{o.method} response", "_response_figure", (plant, o.method)) for o in designs]
     tasks.append(("Ritz evolution", "_evolution_figure", ()))
+    tasks.append(("fidelity", "_fidelity_figure", ()))
     tasks.append(("ranking", "_ranking_figure", ()))
     return tasks
 

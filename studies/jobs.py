@@ -27,6 +27,7 @@ import traceback
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterator, Mapping
 
+from .fidelity import fidelity_rows
 from .registry import MethodSpec, PlantSpec, Unavailable
 from .results import JobOutcome, certificate_dict, jsonable
 from .robustness import RobustnessSettings, tip_mass_sweep
@@ -241,8 +242,15 @@ def _run_job(job: Job, t0: float) -> JobOutcome:
                 robustness = tip_mass_sweep(job.plant, (result.Ac, result.Bc, result.Cc), result.Kp, job.robustness)
             except Exception as exc:  # noqa: BLE001
                 robustness = {"error": f"{type(exc).__name__}: {exc}"}
+    fidelity = None
+    if job.plant.manipulator and job.robustness is not None and job.robustness.fidelity_modes:
+        try:
+            fidelity = fidelity_rows(job.plant, (result.Ac, result.Bc, result.Cc), result.Kp,
+                                     job.robustness.fidelity_modes)
+        except Exception as exc:  # noqa: BLE001 - the design stands; the row says why there is no check
+            fidelity = [{"error": f"{type(exc).__name__}: {exc}"}]
     return JobOutcome(status="ok", message=str(result.message), wall_seconds=time.perf_counter() - t0,
-                      result=record, evolution=evolution, robustness=robustness, **base)
+                      result=record, evolution=evolution, robustness=robustness, fidelity=fidelity, **base)
 
 
 def error_outcome(job: Job, message: str, seconds: float = 0.0) -> JobOutcome:

@@ -38,7 +38,9 @@ __all__ = [
     "Registry",
     "Unavailable",
     "REGISTRY",
+    "LARGE_PLANTS",
     "default_registry",
+    "register_large_plants",
     "resolve_target",
     "target_of",
 ]
@@ -174,6 +176,10 @@ class PlantSpec:
         robustness sweep runs only on these plants).
     description : str
         One line for the report.
+    default : bool
+        Whether the plant is in the study when no plants are selected
+        (default True; the large benchmark plants such as ``beam1-50`` run
+        only when ``--plants`` names them).
 
     Examples
     --------
@@ -187,6 +193,7 @@ class PlantSpec:
     kwargs: tuple[tuple[str, Any], ...] = ()
     manipulator: bool = False
     description: str = ""
+    default: bool = True
 
     def resolve(self) -> Callable[..., Any]:
         """The constructor (raises :class:`Unavailable` if it cannot be imported)."""
@@ -295,11 +302,16 @@ class Registry:
 
     # -------------------------------------------------------------- register
     def register_plant(self, name: str, target: str | tuple[str, ...], *, manipulator: bool = False,
-                       description: str = "", replace: bool = False, **kwargs: Any) -> PlantSpec:
-        """Register a plant constructor by dotted path; ``kwargs`` are its study arguments."""
+                       description: str = "", replace: bool = False, default: bool = True,
+                       **kwargs: Any) -> PlantSpec:
+        """Register a plant constructor by dotted path; ``kwargs`` are its study arguments.
+
+        ``default=False`` keeps the plant out of a study that selects no
+        plants (it runs when named).
+        """
         if name in self.plants and not replace:
             raise ValueError(f"plant {name!r} is already registered; pass replace=True to override it")
-        spec = PlantSpec(name, target, _frozen_kwargs(kwargs), bool(manipulator), description)
+        spec = PlantSpec(name, target, _frozen_kwargs(kwargs), bool(manipulator), description, bool(default))
         self.plants[name] = spec
         return spec
 
@@ -339,13 +351,15 @@ class Registry:
 
     # ---------------------------------------------------------------- select
     def select_plants(self, names: Iterable[str] | None = None) -> list[PlantSpec]:
-        """Plants by id in registry order (all when ``names`` is None).
+        """Plants by id in registry order (the default ones when ``names`` is None).
 
         Raises
         ------
         KeyError
             For an unknown id; the message lists the registered ones.
         """
+        if names is None:
+            return [spec for spec in self.plants.values() if spec.default]
         return _select(self.plants, names, "plant")
 
     def select_methods(self, names: Iterable[str] | None = None) -> list[MethodSpec]:
@@ -394,11 +408,40 @@ def _split_available(specs: list[Any]) -> tuple[list[Any], dict[str, str]]:
     return ok, missing
 
 
+#: The larger benchmark plants (issue 15): id -> (constructor, keyword arguments, manipulator).
+LARGE_PLANTS: dict[str, tuple[str, dict[str, Any], bool]] = {
+    **{f"beam{k}-50": ("lmispr.plants.pinned_beam:pinned_beam", {"example": k, "n_modes": 50}, False)
+       for k in (1, 2, 3, 4)},
+    "beam1-100": ("lmispr.plants.pinned_beam:pinned_beam", {"example": 1, "n_modes": 100}, False),
+    "single-link-6": ("lmispr.plants.single_link:single_link", {"n_modes": 6}, True),
+    "single-link-10": ("lmispr.plants.single_link:single_link", {"n_modes": 10}, True),
+    "two-link-6": ("lmispr.plants.two_link:two_link", {"n_modes_per_link": 6}, True),
+    "two-link-10": ("lmispr.plants.two_link:two_link", {"n_modes_per_link": 10}, True),
+}
+
+
+def register_large_plants(reg: Registry) -> None:
+    """Register :data:`LARGE_PLANTS` with ``default=False`` (they run only when selected by id).
+
+    ``beam<k>-<N>`` is ``pinned_beam(k, n_modes=N)`` (``2N`` states),
+    ``single-link-<N>`` is ``single_link(n_modes=N)`` and ``two-link-<N>`` is
+    ``two_link(n_modes_per_link=N)``. The heavy methods design on a reduced
+    modal model of the beams (``design_model="auto"``, see
+    :mod:`lmispr.design.reduction`).
+    """
+    for name, (target, kwargs, manipulator) in LARGE_PLANTS.items():
+        what = ", ".join(f"{k}={v}" for k, v in kwargs.items())
+        reg.register_plant(name, target, manipulator=manipulator, default=False,
+                           description=f"{target.rpartition(':')[2]}({what}), a larger benchmark", **kwargs)
+
+
 def default_registry() -> Registry:
     """The study's plants and methods (a fresh, independent registry).
 
     Plants: ``single-link``, ``two-link`` (manipulators, tip-mass sweep) and
-    ``beam1`` to ``beam4``, each built with its constructor's defaults.
+    ``beam1`` to ``beam4``, each built with its constructor's defaults; and
+    the larger benchmark plants of :func:`register_large_plants`, which run
+    only when named (``--plants beam1-50``).
     Methods: ``h2-optimal`` (the reference row), the paper's three
     parameterizations, the two convex Ritz designs and the literature
     baselines.
@@ -406,8 +449,10 @@ def default_registry() -> Registry:
     Examples
     --------
     >>> reg = default_registry()
-    >>> list(reg.plants)
+    >>> [p.name for p in reg.select_plants()]
     ['single-link', 'two-link', 'beam1', 'beam2', 'beam3', 'beam4']
+    >>> reg.plants["beam1-50"].build().n, reg.plants["two-link-6"].build().n
+    (100, 28)
     >>> reg.methods["h2-optimal"].family
     'baseline'
     """
@@ -421,6 +466,7 @@ def default_registry() -> Registry:
     for k in (1, 2, 3, 4):
         reg.register_plant(f"beam{k}", ("lmispr.plants:pinned_beam", "lmispr.plants.pinned_beam:pinned_beam"),
                            example=k, description=f"pinned-pinned beam, example {k} of the SPR-H2 literature")
+    register_large_plants(reg)
     m = reg.register_method
     m("h2-optimal", "baselines.lqg:design_h2_optimal", family="baseline",
       description="unconstrained H2-optimal (LQG) controller, the lower bound (reference row)")

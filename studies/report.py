@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from .fidelity import fidelity_table
 from .results import RANKING_COLUMNS, REFERENCE_METHOD, JobOutcome, jsonable
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -287,6 +288,11 @@ def write_data(result: "StudyResult") -> list[Path]:
     p = out / "robustness.csv"
     robustness_table(result.outcomes).to_csv(p, index=False)
     files.append(p)
+    fid = fidelity_table(result.outcomes)
+    if len(fid):
+        p = out / "fidelity.csv"
+        fid.to_csv(p, index=False)
+        files.append(p)
     return files
 
 
@@ -405,6 +411,23 @@ def _evolution_markdown(result: "StudyResult") -> str:
     return "\n\n".join(parts)
 
 
+def _fidelity_section(result: "StudyResult") -> list[str]:
+    fid = fidelity_table(result.outcomes)
+    if fid.empty:
+        return []
+    unstable = fid[~fid["stable"]]
+    lines = ["## Robustness to unmodelled modes", "",
+             "Each manipulator controller, designed on the study plant, is closed with its Kp on the same arm "
+             "built with more assumed modes per link (same constructor and weights: the same torque "
+             "disturbances, noise, mu-tip measurement and true-tip performance output; see "
+             "`studies.fidelity`). `fidelity.csv` has every row. "
+             + (f"Unstable loops: {', '.join(f'{r.plant} / {r.method} ({r.modes} modes)' for r in unstable.itertuples())}."
+                if len(unstable) else "Every loop is stable."), "",
+             markdown_table(fid.drop(columns=["family"])), "",
+             "The figure `figures/fidelity.png` (under Figures) draws the same numbers.", ""]
+    return lines
+
+
 def write_report(result: "StudyResult") -> Path:
     """Write ``report.md``: settings, ranking tables, robustness, evolution, figures, models, jobs.
 
@@ -439,6 +462,7 @@ def write_report(result: "StudyResult") -> Path:
                   "prewrap gain Kp inflates the norm of the unbalanced closed-loop matrix, and a stability margin "
                   "relative to that norm would call well-damped loops unstable. The data are in `robustness.csv`.",
                   ""] + rob + [""]
+    lines += _fidelity_section(result)
     lines += ["## Order evolution (Tables 2 and 4 style)", "", _evolution_markdown(result), ""]
     if result.nonlinear is not None and len(result.nonlinear):
         lines += ["## Nonlinear two-link tracking", "",
@@ -485,6 +509,7 @@ def write_report(result: "StudyResult") -> Path:
               "(re-check one with `lmispr certify controllers/<file>.json`);",
               "- `ritz_evolution.csv`: the order evolution of the Ritz-type methods;",
               "- `robustness.csv`: J2 and stability on the tip-mass grid;",
+              "- `fidelity.csv`: the manipulator designs closed on the arms with more modes;",
               "- `nonlinear.csv`: the two-link designs on the nonlinear arm (when that step ran);",
               "- `figures/*.png`; `study.log`.", ""]
     p = out / "report.md"

@@ -50,6 +50,9 @@ class JobOutcome:
         ``result.info["evolution"]`` when the method reports one.
     robustness : dict or None
         The tip-mass sweep (see :func:`tip_mass_sweep`) on manipulators.
+    fidelity : list of dict or None
+        The design closed on the higher-fidelity plants (manipulators; see
+        :func:`studies.fidelity.fidelity_rows`), or ``[{"error": ...}]``.
     worker : str
         ``host:pid`` of the process that ran the job.
     """
@@ -65,6 +68,7 @@ class JobOutcome:
     evolution: list[dict[str, Any]] | None = None
     robustness: dict[str, Any] | None = None
     worker: str = ""
+    fidelity: list[dict[str, Any]] | None = None
 
     @property
     def verdict(self) -> str:

@@ -35,6 +35,10 @@ class RobustnessSettings:
         Relative width at which the bisection for a stability boundary
         stops: it ends when the stable and the unstable factor differ by a
         ratio below ``1 + rtol`` (default 1e-3; ``quick()`` uses 1e-2).
+    fidelity_modes : tuple of int
+        The modes per link of the higher-fidelity plants on which each
+        manipulator design is also closed (default ``(6, 10)``; see
+        :mod:`studies.fidelity`; empty: none).
 
     Examples
     --------
@@ -46,6 +50,7 @@ class RobustnessSettings:
     f_max: float = 10.0
     n_grid: int = 41
     rtol: float = 1e-3
+    fidelity_modes: tuple[int, ...] = (6, 10)
 
     def __post_init__(self) -> None:
         if not (0 < self.f_min < 1.0 < self.f_max and np.isfinite(self.f_max)):

@@ -218,7 +218,8 @@ def _run_study(reg: Registry, plant_specs: list[PlantSpec], method_specs: list[M
     settings = {
         "quick": bool(quick), "seed": int(seed), "jobs": n_jobs,
         "dask_scheduler": None if dask_scheduler is None else str(dask_scheduler),
-        "robustness": {"f_min": rob.f_min, "f_max": rob.f_max, "n_grid": rob.n_grid, "rtol": rob.rtol},
+        "robustness": {"f_min": rob.f_min, "f_max": rob.f_max, "n_grid": rob.n_grid, "rtol": rob.rtol,
+                       "fidelity_modes": list(rob.fidelity_modes)},
         "command": command, "certification": certification_available(), "cpus": default_jobs(),
         "timeout": timeout,
         "python": sys.version.split()[0], "host": socket.gethostname(),

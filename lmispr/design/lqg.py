@@ -130,10 +130,13 @@ def lqg(plant: GeneralizedPlant, Kp: Any = None) -> LQGSolution:
     K = np.linalg.solve(R, B2.T @ X + S.T)
     L = np.linalg.solve(V, C2 @ Y).T
     # scipy returns a solution even when no stabilising one exists (an undetectable rigid-body
-    # mode leaves A - L C2 with an eigenvalue at 0): check that both loops are Hurwitz.
-    margin = 1e-12 * max(1.0, float(np.linalg.norm(A, 1)))
+    # mode leaves A - L C2 with an eigenvalue at 0): check that both loops are Hurwitz, with a
+    # margin relative to the diagonally balanced norm (a stiff model such as the two-link arm with
+    # ten modes per link has ||A||_1 ~ 4e11 through a few entries; its balanced norm is ~1e6).
     for what, M in (("regulator A - B2 K", A - B2 @ K), ("filter A - L C2", A - L @ C2)):
-        abscissa = float(np.max(np.linalg.eigvals(M).real))
+        Mb = sla.matrix_balance(M, permute=False, separate=True)[0]
+        margin = 1e-12 * max(1.0, float(np.linalg.norm(Mb, 1)))
+        abscissa = float(np.max(np.linalg.eigvals(Mb).real))
         if not abscissa < -margin:
             raise ValueError(f"the H2 Riccati equations of plant {plant.name!r} have no stabilising solution"
                              f"{'' if Kp is None else ' at this Kp'}: the {what} has an eigenvalue with real part "
