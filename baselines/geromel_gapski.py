@@ -104,7 +104,7 @@ import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
 from lmispr.design.lqg import starting_kp
-from lmispr.design.reduction import reducible_design
+from lmispr.design.reduction import SDP_AUTO_STATES, reducible_design
 from lmispr.design.result import DesignResult, NotApplicable, make_result, require_square_plant
 from lmispr.h2 import h2_norm
 from lmispr.plant import GeneralizedPlant
@@ -737,7 +737,7 @@ def _best_over_kp(plant: GeneralizedPlant, Kp0: np.ndarray | None, strategy: str
     return best[0], best[1], trace
 
 
-@reducible_design(1e-4)
+@reducible_design(1e-4, auto_states=SDP_AUTO_STATES)
 def design_geromel_gapski(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0,
                           structure: str = "best", kp: Any = "outer", alpha: float | str = "search",
                           margin: float = 1e-3, solver: str = "CLARABEL",
@@ -798,7 +798,8 @@ def design_geromel_gapski(plant: GeneralizedPlant, *, quick: bool = False, seed:
     design_model : {"auto", "full", "reduced"}, int or DesignModel
         The design model (:func:`lmispr.design.reduction.resolve_design_model`).
         ``"auto"`` (default) designs on a modal truncation when the plant has
-        more than 30 states and a model of at most 40 states meets
+        more than 16 states (the interior-point cost of the program grows like
+        ``n^6``: 1.6 s of CPU at n = 10, 32 s at n = 20) and a model of at most 40 states meets
         ``design_tol``; the controller is then evaluated (``J2``) and certified
         on the full plant, and ``info["design_model"]`` records the model.
         ``"full"`` designs on the plant itself.

@@ -56,7 +56,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from lmispr.design.reduction import reducible_design
+from lmispr.design.reduction import SDP_AUTO_STATES, reducible_design
 from lmispr.design.result import DesignResult, make_result, require_square_plant
 from lmispr.plant import GeneralizedPlant
 
@@ -67,7 +67,7 @@ from .lqg import lqg
 __all__ = ["design_shimomura_pullen"]
 
 
-@reducible_design(1e-4)
+@reducible_design(1e-4, auto_states=SDP_AUTO_STATES)
 def design_shimomura_pullen(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0,
                             kp: Any = "outer", max_iter: int = 50, rtol: float = 1e-6, search_alpha: bool = True,
                             margin: float = 1e-3,
@@ -103,7 +103,8 @@ def design_shimomura_pullen(plant: GeneralizedPlant, *, quick: bool = False, see
     design_model : {"auto", "full", "reduced"}, int or DesignModel
         The design model (:func:`lmispr.design.reduction.resolve_design_model`).
         ``"auto"`` (default) designs on a modal truncation when the plant has
-        more than 30 states and a model of at most 40 states meets
+        more than 16 states (the interior-point cost of the program grows like
+        ``n^6``: 1.6 s of CPU at n = 10, 32 s at n = 20) and a model of at most 40 states meets
         ``design_tol``; the controller is then evaluated (``J2``) and certified
         on the full plant, and ``info["design_model"]`` records the model.
         ``"full"`` designs on the plant itself.

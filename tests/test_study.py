@@ -383,7 +383,15 @@ def test_registry_is_lazy_and_reports_unavailable_methods():
 
 def test_default_registry_has_the_study_ids():
     reg = default_registry()
-    assert list(reg.plants) == ["single-link", "two-link", "beam1", "beam2", "beam3", "beam4"]
+    default = ["single-link", "two-link", "beam1", "beam2", "beam3", "beam4"]
+    assert [p.name for p in reg.select_plants()] == default
+    # the larger benchmarks (issue 15) are registered too, but run only when named
+    large = [p for p in reg.plants if p not in default]
+    assert large == ["beam1-50", "beam2-50", "beam3-50", "beam4-50", "beam1-100", "single-link-6", "single-link-10",
+                     "two-link-6", "two-link-10"]
+    assert [s.name for s in reg.select_plants(["two-link-6", "beam1"])] == ["beam1", "two-link-6"]
+    assert reg.plants["beam3-50"].build().n == 100 and reg.plants["single-link-10"].build().n == 22
+    assert reg.plants["two-link-10"].manipulator and not reg.plants["beam1-100"].manipulator
     for name in ("h2-optimal", "paper-third-order", "paper-ritz", "paper-state-space", "convex-ritz-approx",
                  "convex-ritz-scp", "dissipative-lqg", "geromel-gapski", "shimomura-pullen", "published-table2"):
         assert name in reg.methods

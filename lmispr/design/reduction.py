@@ -26,7 +26,8 @@ evaluated and certified on the full plant:
   ``Kp`` of :func:`~lmispr.design.lqg.h2_optimal_over_kp` on the model.
 * :func:`reducible_design` turns a design function into one with the
   options ``design_model`` and ``design_tol``: on a plant with more than
-  :data:`AUTO_STATES` states (``design_model="auto"``, the default) the
+  :data:`AUTO_STATES` states (16 for the SDP baselines, whose interior-point
+  cost grows like ``n^6``; ``design_model="auto"``, the default) the
   method runs on the design model and its controller is re-packaged by
   :func:`~lmispr.design.result.make_result` **on the full plant**, so the
   reported ``J2`` is the full closed loop's and ``certify_spr`` certifies the
@@ -56,11 +57,14 @@ from ..plant import GeneralizedPlant
 from .lqg import h2_optimal_over_kp, lqg
 from .result import DesignResult, make_result
 
-__all__ = ["AUTO_STATES", "DesignModel", "choose_design_model", "mode_groups", "modal_truncation",
+__all__ = ["AUTO_STATES", "SDP_AUTO_STATES", "DesignModel", "choose_design_model", "mode_groups", "modal_truncation",
            "reducible_design", "resolve_design_model"]
 
 #: ``design_model="auto"`` designs on a reduced model when the plant has more states than this.
 AUTO_STATES = 30
+
+#: ``design_model="auto"`` threshold of the SDP baselines (geromel-gapski, shimomura-pullen).
+SDP_AUTO_STATES = 16
 
 #: The largest design model :func:`choose_design_model` tries by default (states).
 MAX_STATES = 40
@@ -338,7 +342,7 @@ def choose_design_model(plant: GeneralizedPlant, tol: float = 1e-5, *, max_state
 
 
 def resolve_design_model(plant: GeneralizedPlant, design_model: Any = "auto", *, tol: float = 1e-5,
-                         max_states: int = MAX_STATES) -> DesignModel | None:
+                         max_states: int = MAX_STATES, auto_states: int = AUTO_STATES) -> DesignModel | None:
     """Interpret a method's ``design_model`` option.
 
     Parameters
@@ -346,7 +350,7 @@ def resolve_design_model(plant: GeneralizedPlant, design_model: Any = "auto", *,
     plant : GeneralizedPlant
     design_model : {"auto", "full", "reduced"}, int or DesignModel
         ``"auto"`` (default): a reduced model chosen by
-        :func:`choose_design_model` when ``plant.n > AUTO_STATES`` and a
+        :func:`choose_design_model` when ``plant.n > auto_states`` and a
         model of at most ``max_states`` states meets ``tol``, else the full
         plant (an undamped structure whose truncated LQG controllers
         destabilise it through the unmodelled modes is designed at full
@@ -356,6 +360,9 @@ def resolve_design_model(plant: GeneralizedPlant, design_model: Any = "auto", *,
         :class:`DesignModel` of this plant: that model.
     tol, max_states
         Passed to :func:`choose_design_model`.
+    auto_states : int
+        The plant order above which ``"auto"`` reduces (default
+        :data:`AUTO_STATES`).
 
     Returns
     -------
@@ -377,7 +384,7 @@ def resolve_design_model(plant: GeneralizedPlant, design_model: Any = "auto", *,
                              f"but plant {plant.name!r} has {plant.n}")
         return design_model
     if isinstance(design_model, str):
-        if design_model == "full" or (design_model == "auto" and plant.n <= AUTO_STATES):
+        if design_model == "full" or (design_model == "auto" and plant.n <= auto_states):
             return None
         if design_model not in ("auto", "reduced"):
             raise ValueError(f"design_model must be 'auto', 'full', 'reduced', a number of modes or a DesignModel, "
@@ -428,7 +435,7 @@ def _package(result: DesignResult, plant: GeneralizedPlant, dm: DesignModel, sta
     return replace(packaged, message=str(result.message) + note, info={**packaged.info, **extra})
 
 
-def reducible_design(default_tol: float, *, full_only: tuple[str, ...] = (),
+def reducible_design(default_tol: float, *, auto_states: int = AUTO_STATES, full_only: tuple[str, ...] = (),
                      rescore: Callable[[Mapping[str, Any], GeneralizedPlant], Mapping[str, Any]] | None = None
                      ) -> Callable[[Callable[..., DesignResult]], Callable[..., DesignResult]]:
     """Decorate a design function ``f(plant, **kw) -> DesignResult`` with a design model.
@@ -453,6 +460,9 @@ def reducible_design(default_tol: float, *, full_only: tuple[str, ...] = (),
     ----------
     default_tol : float
         The method's default ``design_tol``.
+    auto_states : int
+        ``design_model="auto"`` reduces plants with more states than this
+        (default :data:`AUTO_STATES`).
     full_only : tuple of str
         Keywords that refer to the full plant's coordinates (a KYP matrix, a
         reference controller): when one is given, ``"auto"`` means
@@ -479,7 +489,7 @@ def reducible_design(default_tol: float, *, full_only: tuple[str, ...] = (),
             if given or not isinstance(plant, GeneralizedPlant):
                 return fn(plant, *args, **kwargs)
             t0 = time.perf_counter()
-            dm = resolve_design_model(plant, design_model, tol=tol)
+            dm = resolve_design_model(plant, design_model, tol=tol, auto_states=auto_states)
             if dm is None:
                 return fn(plant, *args, **kwargs)
             # The method runs on the model without certification (a keyword argument or, for the
