@@ -33,10 +33,14 @@ evaluated and certified on the full plant:
   reported ``J2`` is the full closed loop's and ``certify_spr`` certifies the
   controller itself. ``design_model="full"`` is the method unchanged.
 
-Balanced truncation was measured as the alternative (see the README,
-"Scale"): it needs a stable plant (the manipulators have rigid-body modes)
-and on the beams it needed as many states as the modal model for the same
-LQG loss, so modal truncation is the one used.
+Balanced truncation (of all channels, ``[B1 B2]`` and ``[C1; C2]``) was
+measured as the alternative on ``pinned_beam(1 and 3, n_modes=50)``: for an
+LQG loss of 1e-4 it needs the same number of states as the modal model (10
+and 16), for 1e-5 the same on beam 1 (16) and 20 instead of 24 on beam 3.
+It needs a stable plant (the manipulators have rigid-body modes) and does
+not preserve positive realness of a collocated channel (which
+``dissipative-lqg`` needs of its design model), so modal truncation is the
+one used.
 """
 
 from __future__ import annotations
