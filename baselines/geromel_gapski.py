@@ -799,14 +799,14 @@ def design_geromel_gapski(plant: GeneralizedPlant, *, quick: bool = False, seed:
         The design model (:func:`lmispr.design.reduction.resolve_design_model`).
         ``"auto"`` (default) designs on a modal truncation when the plant has
         more than 16 states (the interior-point cost of the program grows like
-        ``n^6``: 1.6 s of CPU at n = 10, 32 s at n = 20) and a model of at most 40 states meets
-        ``design_tol``; the controller is then evaluated (``J2``) and certified
-        on the full plant, and ``info["design_model"]`` records the model.
-        ``"full"`` designs on the plant itself.
+        ``n^6``: 1.6 s of CPU at n = 10, 32 s at n = 20) and a model of at
+        most 40 states meets ``design_tol``; the controller is then evaluated
+        (``J2``) and certified on the full plant, and ``info["design_model"]``
+        records the model. ``"full"`` designs on the plant itself.
     design_tol : float, optional
         The relative LQG loss on the full plant allowed for the design model
-        (default 1e-4: the SDP's Gramian bounds grow more conservative with more states, so fewer modes cost
-        nothing).
+        (default 1e-4: the program's Gramian bounds grow more conservative
+        with more states, so fewer modes cost nothing).
 
     Returns
     -------

@@ -100,17 +100,10 @@ def design_shimomura_pullen(plant: GeneralizedPlant, *, quick: bool = False, see
         As in :func:`~baselines.geromel_gapski.design_geromel_gapski`.
     certify : bool
         Run :func:`lmispr.certify.certify_spr` on the result (default True).
-    design_model : {"auto", "full", "reduced"}, int or DesignModel
-        The design model (:func:`lmispr.design.reduction.resolve_design_model`).
-        ``"auto"`` (default) designs on a modal truncation when the plant has
-        more than 16 states (the interior-point cost of the program grows like
-        ``n^6``: 1.6 s of CPU at n = 10, 32 s at n = 20) and a model of at most 40 states meets
-        ``design_tol``; the controller is then evaluated (``J2``) and certified
-        on the full plant, and ``info["design_model"]`` records the model.
-        ``"full"`` designs on the plant itself.
-    design_tol : float, optional
-        The relative LQG loss on the full plant allowed for the design model
-        (default 1e-4, as for ``geromel-gapski``).
+    design_model, design_tol
+        As in :func:`~baselines.geromel_gapski.design_geromel_gapski` (above
+        16 states, a modal model within an LQG loss of 1e-4; the start and
+        every program of the alternation use that model).
 
     Returns
     -------

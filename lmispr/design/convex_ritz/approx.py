@@ -222,8 +222,9 @@ def design_convex_ritz_approx(plant: GeneralizedPlant, *, N: int | None = None, 
             has more than 30 states and a model of at most 40 states meets
             ``design_tol``; the controller is then evaluated (``J2``) and
             certified on the full plant, and ``info["design_model"]`` records
-            the model. ``"full"`` designs on the plant itself. A given ``reference`` is a controller
-            of the full plant, so it implies ``"full"``.
+            the model. ``"full"`` designs on the plant itself. A given
+            ``reference`` is a controller of the full plant, so it implies
+            ``"full"``.
         ``design_tol`` : float, optional
             The relative LQG loss on the full plant allowed for the design
             model (default 1e-5).

@@ -182,18 +182,10 @@ def design_convex_ritz_scp(plant: GeneralizedPlant, *, N: int | None = None, qui
             failed status is never accepted.
         ``certify`` : bool
             Certify the result with ``certify_spr`` (default True).
-        ``design_model`` : {"auto", "full", "reduced"}, int or DesignModel
-            The design model (:func:`lmispr.design.reduction.resolve_design_model`).
-            ``"auto"`` (default) designs on a modal truncation when the plant
-            has more than 30 states and a model of at most 40 states meets
-            ``design_tol``; the controller is then evaluated (``J2``) and
-            certified on the full plant, and ``info["design_model"]`` records
-            the model. ``"full"`` designs on the plant itself. On a design model the ``J2`` of every
-            order in ``info["evolution"]`` is re-evaluated on the full plant
-            (the model's value is kept as ``J2_design_model``).
-        ``design_tol`` : float, optional
-            The relative LQG loss on the full plant allowed for the design
-            model (default 1e-5).
+        ``design_model``, ``design_tol``
+            As in :func:`design_convex_ritz_approx`; on a design model the
+            ``J2`` of every order in ``info["evolution"]`` is re-evaluated on
+            the full plant (the model's value is kept as ``J2_design_model``).
 
     Returns
     -------

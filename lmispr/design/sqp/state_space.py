@@ -74,17 +74,12 @@ def design_state_space(plant: GeneralizedPlant, *, quick: bool = False, seed: in
     kp_max : float, optional
         Upper bound on ``Kp`` (SISO; its ``L D L'`` pivots for MIMO, see
         :func:`kp_bounds`). Default None: ``Kp`` is free, as in the paper.
-    design_model : {"auto", "full", "reduced"}, int or DesignModel
-        The design model (:func:`lmispr.design.reduction.resolve_design_model`).
-        ``"auto"`` (default) designs on a modal truncation when the plant has
-        more than 30 states and a model of at most 40 states meets
-        ``design_tol``; the controller is then evaluated (``J2``) and certified
-        on the full plant, and ``info["design_model"]`` records the model.
-        ``"full"`` designs on the plant itself. On a reduced model the controller
-        order is twice the number of kept modes.
-    design_tol : float, optional
-        The relative LQG loss on the full plant allowed for the design model
-        (default 1e-5).
+    design_model, design_tol
+        The design model and its LQG-loss tolerance (default ``"auto"`` and
+        1e-5; see :func:`lmispr.design.reduction.reducible_design`): above 30
+        states the design runs on a modal model of at most 40 states and the
+        controller, of order twice its number of modes, is evaluated and
+        certified on the full plant.
 
     Notes
     -----
