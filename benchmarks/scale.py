@@ -204,11 +204,14 @@ def figure(rows: list[dict], path: Path) -> Path:
             ax_d.loglog([n], [latest[("design", m, str(n))]["cap"]], "x", color=line.get_color(), ms=8)
     ax_d.axhline(60.0, color="k", ls=":", lw=0.8)
     ax_d.axhline(300.0, color="k", ls="--", lw=0.8)
+    ax_d.text(1.0, 60.0, "60 s (target at n = 100) ", ha="right", va="bottom", fontsize=7, transform=ax_d.get_yaxis_transform())
+    ax_d.text(1.0, 300.0, "5 min (target at n = 200) ", ha="right", va="bottom", fontsize=7,
+              transform=ax_d.get_yaxis_transform())
     ax_d.set_xlabel("plant order n (pinned_beam(1, n_modes=n/2))")
     ax_d.set_ylabel("CPU seconds (design + certification)")
     ax_d.set_title("design time against n (x: killed at the cap)", fontsize=10)
     ax_d.grid(True, which="both", alpha=0.3)
-    ax_d.legend(fontsize=7)
+    ax_d.legend(fontsize=7, loc="center left")
     cert = sorted((int(k[1]), r["certify_cpu"]) for k, r in latest.items() if k[0] == "certify" and r["status"] == "ok")
     if cert:
         s = _slope(cert)
