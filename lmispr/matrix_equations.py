@@ -25,10 +25,13 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack
 
-__all__ = ["CARE_RTOL", "SylvesterSolver", "care_residual", "solve_care"]
+__all__ = ["CARE_RTOL", "FAST_CARE_MIN_STATES", "SylvesterSolver", "care_residual", "solve_care"]
 
 #: Relative residual below which the Hamiltonian-Schur solution of :func:`solve_care` is accepted.
 CARE_RTOL = 1e-10
+
+#: :func:`solve_care` takes the Hamiltonian-Schur path only for more states than this.
+FAST_CARE_MIN_STATES = 30
 
 
 def care_residual(A: Any, B: Any, Q: Any, R: Any, X: Any, S: Any = None) -> float:
@@ -94,7 +97,8 @@ def _hamiltonian_care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
     return X
 
 
-def solve_care(A: Any, B: Any, Q: Any, R: Any, S: Any = None, *, rtol: float = CARE_RTOL) -> np.ndarray:
+def solve_care(A: Any, B: Any, Q: Any, R: Any, S: Any = None, *, rtol: float = CARE_RTOL,
+               min_states: int = FAST_CARE_MIN_STATES) -> np.ndarray:
     """The stabilising solution of ``A'X + XA - (XB + S) R^-1 (B'X + S') + Q = 0``.
 
     First by the ordered real Schur form of the Hamiltonian
@@ -106,6 +110,11 @@ def solve_care(A: Any, B: Any, Q: Any, R: Any, S: Any = None, *, rtol: float = C
     eigenvalues of the Hamiltonian near the imaginary axis, an indefinite
     ``R``) the result of :func:`scipy.linalg.solve_continuous_are` is
     returned.
+
+    Up to ``min_states`` states scipy's solver is used directly: there its
+    cost is negligible, and the multimodal SQP designs on the study's small
+    plants, which a different rounding of ``X`` can send to another local
+    minimum, stay exactly as they were.
 
     Parameters
     ----------
@@ -119,6 +128,9 @@ def solve_care(A: Any, B: Any, Q: Any, R: Any, S: Any = None, *, rtol: float = C
         The cross term (default 0).
     rtol : float
         Accepted relative residual of the fast path (default :data:`CARE_RTOL`).
+    min_states : int
+        The fast path is tried only for ``n > min_states`` (default
+        :data:`FAST_CARE_MIN_STATES`; 0 always tries it).
 
     Returns
     -------
@@ -134,13 +146,13 @@ def solve_care(A: Any, B: Any, Q: Any, R: Any, S: Any = None, *, rtol: float = C
     --------
     >>> import numpy as np, scipy.linalg as sla
     >>> A = np.array([[0.0, 1.0], [-2.0, -0.1]]); B = np.array([[0.0], [1.0]])
-    >>> X = solve_care(A, B, np.eye(2), np.eye(1))
+    >>> X = solve_care(A, B, np.eye(2), np.eye(1), min_states=0)
     >>> bool(np.allclose(X, sla.solve_continuous_are(A, B, np.eye(2), np.eye(1)), rtol=1e-10))
     True
     """
     A, B, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Q, R))
     S0 = np.zeros_like(B) if S is None else np.atleast_2d(np.asarray(S, dtype=float))
-    X = _hamiltonian_care(A, B, Q, R, S0, rtol)
+    X = _hamiltonian_care(A, B, Q, R, S0, rtol) if A.shape[0] > min_states else None
     if X is not None:
         return X
     X = sla.solve_continuous_are(A, B, Q, R, s=None if S is None else S0)

@@ -30,7 +30,7 @@ def test_solve_care_matches_scipy_and_stabilises(seed):
     rng = np.random.default_rng(seed)
     n, m = int(rng.integers(2, 25)), int(rng.integers(1, 4))
     A, B, Q, R, S = _random_problem(rng, n, m, cross=bool(seed % 2))
-    X = solve_care(A, B, Q, R, S)
+    X = solve_care(A, B, Q, R, S, min_states=0)
     Xs = sla.solve_continuous_are(A, B, Q, R, s=S)
     assert_allclose(X, X.T, rtol=0, atol=0)
     assert_allclose(X, Xs, rtol=1e-7, atol=1e-9 * np.linalg.norm(Xs))
@@ -44,7 +44,7 @@ def test_solve_care_on_the_beam_is_more_accurate_than_scipy(n_modes):
     p = lmispr.plants.pinned_beam(example=1, n_modes=n_modes)
     args = (p.A, p.B2, p.C1.T @ p.C1, p.D12.T @ p.D12)
     assert me._hamiltonian_care(*args, np.zeros_like(p.B2), me.CARE_RTOL) is not None     # the fast path is taken
-    X, Xs = solve_care(*args), sla.solve_continuous_are(*args)
+    X, Xs = solve_care(*args, min_states=0), sla.solve_continuous_are(*args)
     assert care_residual(*args, X) <= care_residual(*args, Xs)
     assert_allclose(X, Xs, rtol=1e-8, atol=1e-10 * np.linalg.norm(Xs))
 
@@ -54,12 +54,13 @@ def test_solve_care_falls_back_to_scipy(monkeypatch):
     # -2X + X^2/4 + 1 = 0 has the stabilising root X = 4 - sqrt(12) (closed loop -1 + X/4 < 0).
     A, B, Q, R = np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[-4.0]])
     assert me._hamiltonian_care(A, B, Q, R, np.zeros((1, 1)), me.CARE_RTOL) is None
-    assert_allclose(solve_care(A, B, Q, R), [[4.0 - np.sqrt(12.0)]], rtol=1e-12)
+    assert_allclose(solve_care(A, B, Q, R, min_states=0), [[4.0 - np.sqrt(12.0)]], rtol=1e-12)
     # When the fast path declines, scipy's answer is what comes back, unchanged.
     monkeypatch.setattr(me, "_hamiltonian_care", lambda *a: None)
     b = lmispr.plants.pinned_beam(example=2)
     Xs = sla.solve_continuous_are(b.A, b.B2, b.C1.T @ b.C1, b.D12.T @ b.D12)
-    assert_allclose(solve_care(b.A, b.B2, b.C1.T @ b.C1, b.D12.T @ b.D12), 0.5 * (Xs + Xs.T), rtol=0, atol=0)
+    assert_allclose(solve_care(b.A, b.B2, b.C1.T @ b.C1, b.D12.T @ b.D12, min_states=0), 0.5 * (Xs + Xs.T),
+                    rtol=0, atol=0)
 
 
 def test_solve_care_on_the_prewrapped_two_link_arm():
@@ -67,16 +68,29 @@ def test_solve_care_on_the_prewrapped_two_link_arm():
     p = lmispr.plants.two_link().prewrap(1.0)
     args = (p.A, p.B2, p.C1.T @ p.C1, p.D12.T @ p.D12)
     S = p.C1.T @ p.D12
-    X, Xs = solve_care(*args, S), sla.solve_continuous_are(*args, s=S)
+    X, Xs = solve_care(*args, S, min_states=0), sla.solve_continuous_are(*args, s=S)
     assert care_residual(*args, X, S) <= max(1e-10, care_residual(*args, Xs, S))
     assert_allclose(X, Xs, rtol=1e-6, atol=1e-9 * np.linalg.norm(Xs))
+
+
+def test_small_problems_take_scipys_solution_exactly():
+    # the study's plants (n <= 30): bit for bit what scipy returns, so the SQP designs are unchanged
+    p = lmispr.plants.two_link().prewrap(3.0)
+    args = (p.A, p.B2, p.C1.T @ p.C1, p.D12.T @ p.D12)
+    S = p.C1.T @ p.D12
+    Xs = sla.solve_continuous_are(*args, s=S)
+    assert_allclose(solve_care(*args, S), 0.5 * (Xs + Xs.T), rtol=0, atol=0)
+    big = lmispr.plants.pinned_beam(example=1, n_modes=16)       # 32 states: the fast path
+    args = (big.A, big.B2, big.C1.T @ big.C1, big.D12.T @ big.D12)
+    assert not np.array_equal(solve_care(*args), sla.solve_continuous_are(*args))
 
 
 def test_solve_care_without_a_stabilising_solution_raises():
     A = np.diag([1.0, -1.0])
     B = np.array([[0.0], [1.0]])          # the unstable mode is not controllable
-    with pytest.raises((np.linalg.LinAlgError, ValueError)):
-        solve_care(A, B, np.eye(2), np.eye(1))
+    for min_states in (0, 30):
+        with pytest.raises((np.linalg.LinAlgError, ValueError)):
+            solve_care(A, B, np.eye(2), np.eye(1), min_states=min_states)
 
 
 @pytest.mark.parametrize("seed", range(5))
