@@ -455,8 +455,10 @@ def reducible_design(default_tol: float, *, auto_states: int = AUTO_STATES, full
     plant (``J2`` of the full closed loop; ``certify_spr`` on the
     controller, as always). ``info`` keeps the method's own entries, except
     that those that depend on the plant (``J2_h2*``, ``ratio_to_h2*``) move
-    to ``info["design_model"]["values_on_design_model"]`` and are recomputed
-    on the full plant; ``info["design_model"]`` is
+    to ``info["design_model"]["values_on_design_model"]``; ``J2_h2_at_kp``
+    and ``ratio_to_h2_at_kp`` are recomputed on the full plant at the
+    controller's ``Kp`` (and, on a plant without ``Cp``, ``J2_h2`` and
+    ``ratio_to_h2``: the same numbers); ``info["design_model"]`` is
     :meth:`DesignModel.summary` plus the ``J2`` on the model. ``history``
     holds the method's iterates, evaluated on the model.
 
@@ -482,6 +484,7 @@ def reducible_design(default_tol: float, *, auto_states: int = AUTO_STATES, full
         # A method whose extra keywords are ``**certify_kwargs`` passes them to certify_spr: so does the packaging.
         forwards_certify_kwargs = any(q.kind is q.VAR_KEYWORD and q.name == "certify_kwargs"
                                       for q in sig.parameters.values())
+
         @functools.wraps(fn)
         def wrapper(plant: GeneralizedPlant, *args: Any, design_model: Any = "auto", design_tol: float | None = None,
                     **kwargs: Any) -> DesignResult:
