@@ -8,7 +8,9 @@ outcome with status ``"error"`` and the message, and a method that does not
 fit the plant yields ``"not-applicable"``. Jobs carry only picklable
 specifications (dotted paths), so they run unchanged in worker processes or
 on a ``dask.distributed`` cluster (:mod:`studies.executors`).
-:func:`time_limit` is the per-job wall-time limit.
+:func:`time_limit` is the in-process (``SIGALRM``) limit; the study enforces
+``job.timeout`` by running the job in a child process that is killed
+(:mod:`studies.child`), which also stops code inside C extensions.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any, Callable, Iterator, Mapping
 
 from lmispr.io import design_record, jsonable
 
+from .fidelity import fidelity_rows
 from .registry import MethodSpec, PlantSpec, Unavailable
 from .results import JobOutcome
 from .robustness import RobustnessSettings, tip_mass_sweep
@@ -156,10 +159,12 @@ def run_job(job: Job) -> JobOutcome:
     :func:`tip_mass_sweep` (a failing sweep leaves the design intact and
     records ``robustness = {"error": ...}``).
 
-    With ``job.timeout`` set, a job that runs longer is stopped by
-    :func:`time_limit` and reported with status ``"error"`` and the message
-    ``"timed out after ... s"`` (the limit is not enforced where
-    :func:`timer_available` is False, for example in Dask worker threads).
+    With ``job.timeout`` set, a job that runs longer in *this* process is
+    stopped by :func:`time_limit` (between bytecodes only, and not where
+    :func:`timer_available` is False) and reported with status ``"error"``
+    and the message ``"timed out after ... s"``. The study runs such jobs
+    with :func:`studies.child.run_job_in_child` instead, whose limit holds
+    inside C code too.
 
     Examples
     --------
@@ -237,8 +242,15 @@ def _run_job(job: Job, t0: float) -> JobOutcome:
                 robustness = tip_mass_sweep(job.plant, (result.Ac, result.Bc, result.Cc), result.Kp, job.robustness)
             except Exception as exc:  # noqa: BLE001
                 robustness = {"error": f"{type(exc).__name__}: {exc}"}
+    fidelity = None
+    if job.plant.manipulator and job.robustness is not None and job.robustness.fidelity_modes:
+        try:
+            fidelity = fidelity_rows(job.plant, (result.Ac, result.Bc, result.Cc), result.Kp,
+                                     job.robustness.fidelity_modes)
+        except Exception as exc:  # noqa: BLE001 - the design stands; the row says why there is no check
+            fidelity = [{"error": f"{type(exc).__name__}: {exc}"}]
     return JobOutcome(status="ok", message=str(result.message), wall_seconds=time.perf_counter() - t0,
-                      result=record, evolution=evolution, robustness=robustness, **base)
+                      result=record, evolution=evolution, robustness=robustness, fidelity=fidelity, **base)
 
 
 def error_outcome(job: Job, message: str, seconds: float = 0.0) -> JobOutcome:

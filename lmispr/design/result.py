@@ -150,13 +150,18 @@ class DesignResult:
         kp: Any = None
         if self.Kp is not None:
             kp = float(self.Kp[0, 0]) if self.Kp.shape == (1, 1) else self.Kp.tolist()
-        return {
+        out = {
             "method": self.method, "plant": self.plant, "family": self.family,
             "Ac": self.Ac.tolist(), "Bc": self.Bc.tolist(), "Cc": self.Cc.tolist(), "Kp": kp,
             "J2": None if not np.isfinite(self.J2) else float(self.J2), "order": int(self.order),
             "verdict": self.verdict, "P": P, "seconds": float(self.seconds),
             "message": self.message, "history": [float(h) for h in self.history],
         }
+        if isinstance(self.info, Mapping) and "design_model" in self.info:
+            # designed on a reduced model (lmispr.design.reduction); J2 is the full plant's
+            out["design_model"] = {k: v for k, v in dict(self.info["design_model"]).items()
+                                   if k != "values_on_design_model"}
+        return out
 
     def __repr__(self) -> str:
         return (f"DesignResult(method={self.method!r}, plant={self.plant!r}, order={self.order}, "

@@ -10,6 +10,7 @@ import numpy as np
 from ...h2 import h2_norm
 from ...parameterizations import StateSpaceError, StateSpaceParameterization
 from ...plant import GeneralizedPlant
+from ..reduction import reducible_design
 from ..result import DesignResult, NotApplicable, require_square_plant
 from .bounds import kp_bounds
 from .driver import best_run, perturbations, settings_for, try_optimize
@@ -42,6 +43,7 @@ def _state_space_start(plant: GeneralizedPlant, par: StateSpaceParameterization,
     return best[1], best[0]
 
 
+@reducible_design(1e-5)
 def design_state_space(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, certify: bool = True,
                        tol: float | None = None, maxiter: int | None = None, n_random: int | None = None,
                        kp_max: float | None = None, **certify_kwargs: Any) -> DesignResult:
@@ -72,6 +74,12 @@ def design_state_space(plant: GeneralizedPlant, *, quick: bool = False, seed: in
     kp_max : float, optional
         Upper bound on ``Kp`` (SISO; its ``L D L'`` pivots for MIMO, see
         :func:`kp_bounds`). Default None: ``Kp`` is free, as in the paper.
+    design_model, design_tol
+        The design model and its LQG-loss tolerance (default ``"auto"`` and
+        1e-5; see :func:`lmispr.design.reduction.reducible_design`): above 30
+        states the design runs on a modal model of at most 40 states and the
+        controller, of order twice its number of modes, is evaluated and
+        certified on the full plant.
 
     Notes
     -----
