@@ -21,8 +21,13 @@ class SolveResult(NamedTuple):
     solver: str
 
 
-def solve_problem(problem: Any, solvers: Sequence[str]) -> SolveResult:
-    """Solve with the first solver that reports OPTIMAL; anything else is a failure."""
+def solve_problem(problem: Any, solvers: Sequence[str], *, accept_inaccurate: bool = False) -> SolveResult:
+    """Solve with the first solver that reports OPTIMAL; anything else is a failure.
+
+    ``accept_inaccurate`` also accepts OPTIMAL_INACCURATE: only for steps of
+    a local method whose every iterate is re-checked independently (the SPR
+    certificate by ``eigvalsh``, the objective recomputed).
+    """
     import cvxpy as cp
 
     status, used = "not solved", ""
@@ -36,6 +41,6 @@ def solve_problem(problem: Any, solvers: Sequence[str]) -> SolveResult:
             status = f"solver error: {exc}"
             continue
         status = str(problem.status)
-        if problem.status == cp.OPTIMAL:
+        if problem.status == cp.OPTIMAL or (accept_inaccurate and problem.status == cp.OPTIMAL_INACCURATE):
             return SolveResult(True, status, s)
     return SolveResult(False, status, used)

@@ -3,9 +3,13 @@
 * :func:`single_link` -- the single-link arm of Forbes and Damaren (2011), Table 1;
 * :func:`two_link` and :class:`TwoLinkArm` -- the two-link arm, Table 3;
 * :func:`pinned_beam` -- the pinned-pinned beam benchmark, examples 1 to 4;
-* :class:`ManipulatorWeights` -- the H2 weights of the manipulator plants.
+* :class:`ManipulatorWeights` -- the H2 weights of the manipulator plants;
+* :func:`tip_mass_variant`, :func:`tip_mass_family` -- a manipulator rebuilt with other payloads.
 """
 
+from .family import DEFAULT_TIP_MASS_FACTORS as DEFAULT_TIP_MASS_FACTORS
+from .family import tip_mass_family as tip_mass_family
+from .family import tip_mass_variant as tip_mass_variant
 from .pinned_beam import pinned_beam as pinned_beam
 from .single_link import ManipulatorWeights as ManipulatorWeights
 from .single_link import single_link as single_link
@@ -13,4 +17,5 @@ from .two_link import TwoLinkArm as TwoLinkArm
 from .two_link import TwoLinkParams as TwoLinkParams
 from .two_link import two_link as two_link
 
-__all__ = ["ManipulatorWeights", "TwoLinkArm", "TwoLinkParams", "pinned_beam", "single_link", "two_link"]
+__all__ = ["DEFAULT_TIP_MASS_FACTORS", "ManipulatorWeights", "TwoLinkArm", "TwoLinkParams", "pinned_beam", "single_link",
+           "tip_mass_family", "tip_mass_variant", "two_link"]

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...h2 import h2_norm, h2_norm_and_gradient
+from ...parameterizations import ControllerJacobian
 from ...plant import GeneralizedPlant, as_kp
 from .._solve import SolveResult, solve_problem
 from .spr_set import RitzSPRSet, ritz_controller
@@ -68,6 +69,28 @@ class Layout:
             parts.append([float(np.sum(E * K)) / self.s_k for E in self.basis])
         return np.concatenate([np.asarray(p, dtype=float) for p in parts])
 
+    def controller_jacobian(self, x: np.ndarray) -> "ControllerJacobian":
+        """``d(Ac, Bc, Cc, Kp) / dx`` at ``x`` (arrays of shape ``(.., .., dim)``)."""
+        a, Cc, _ = self.unpack(x)
+        Ac, Bc, _ = ritz_controller(a, Cc)
+        d = self.dim
+        dA = np.zeros(Ac.shape + (d,))
+        dB = np.zeros(Bc.shape + (d,))
+        dC = np.zeros(Cc.shape + (d,))
+        cols = np.arange(self.k)
+        rows, cc = np.unravel_index(cols, Cc.shape, order="F")
+        dC[rows, cc, cols] = a * self.s_g
+        if self.free_pole:      # Ac = a A1 and Cc = a s_g Ct are both proportional to a
+            dA[:, :, self.k] = Ac
+            dC[:, :, self.k] = Cc
+        dK = None
+        if self.has_kp:
+            dK = np.zeros((self.m, self.m, d))
+            off = self.dim - len(self.basis)
+            for j, E in enumerate(self.basis):
+                dK[:, :, off + j] = self.s_k * E
+        return ControllerJacobian(dA, dB, dC, dK)
+
     def copy(self) -> "Layout":
         return Layout(self.N, self.m, self.has_kp, self.free_pole, self.s_g, self.s_k, self.a_fixed)
 
@@ -111,6 +134,7 @@ class Step:
 
         self.lay = lay
         self.kp_max = kp_max
+        self.accept_inaccurate = False
         self.kmax = None
         self.cone = RitzSPRSet(lay.N, lay.m, margin)
         self.P = cp.Variable((self.cone.size, self.cone.size), symmetric=True)
@@ -136,14 +160,20 @@ class Step:
         self.delta = cp.Parameter(nonneg=True)
         cons.append(cp.norm(x - self.xc, 2) <= self.delta)
         self.x = x
-        self.problem = cp.Problem(cp.Minimize(self.g @ x + 0.5 * cp.sum_squares(self.L @ x - self.Lxc)), cons)
+        objective = self.g @ x + 0.5 * cp.sum_squares(self.L @ x - self.Lxc) + self._model_terms(x, cons)
+        self.problem = cp.Problem(cp.Minimize(objective), cons)
         self.solvers = solvers
         self.last_P: np.ndarray | None = None
         self.last: SolveResult = SolveResult(False, "not solved", "")
         self.stats = {"solves": 0, "fallback": 0, "failed": 0}
 
+    def _model_terms(self, x, cons: list):
+        """Further objective terms (and constraints appended to ``cons``) of a subclass; none here."""
+        return 0
+
     def solve(self, xc: np.ndarray, g: np.ndarray, L: np.ndarray, delta: float, s_k: float = 1.0
               ) -> tuple[np.ndarray | None, SolveResult]:
+        """The step from ``xc``: minimise ``g'x + 0.5 ||L (x - xc)||^2`` in the trust region ``delta``."""
         if self.kmax is not None:
             self.kmax.value = self.kp_max / s_k
         self.xc.value = xc
@@ -151,7 +181,8 @@ class Step:
         self.L.value = L
         self.Lxc.value = L @ xc
         self.delta.value = float(delta)
-        res = solve_problem(self.problem, self.solvers)
+        self._set_model(xc)
+        res = solve_problem(self.problem, self.solvers, accept_inaccurate=self.accept_inaccurate)
         self.stats["solves"] += 1
         if res.ok and res.solver != self.solvers[0]:
             self.stats["fallback"] += 1
@@ -172,6 +203,9 @@ class Step:
             xv[self.lay.dim - len(self.lay.basis):] = [float(np.sum(E * Kv)) for E in self.lay.basis]
         self.last_P, self.last = Pv, res
         return xv, res
+
+    def _set_model(self, xc: np.ndarray) -> None:
+        """Set the parameters of :meth:`_model_terms` for a step from ``xc``; none here."""
 
     def project(self, x: np.ndarray, s_k: float = 1.0) -> tuple[np.ndarray | None, SolveResult]:
         """The nearest feasible point to ``x`` (Euclidean, scaled coordinates)."""

@@ -1,0 +1,268 @@
+"""SPR Ritz designs beyond nominal H2: ``convex-ritz-hinf``, ``convex-ritz-mixed`` and ``convex-ritz-robust``.
+
+All three keep the exact SPR LMI set of :class:`RitzSPRSet` at every iterate
+(as ``convex-ritz-scp`` does) and change the objective of the trust-region SCP
+(:mod:`lmispr.design.convex_ritz.minimax`):
+
+``convex-ritz-hinf`` (:func:`design_convex_ritz_hinf`)
+    Minimise ``||T_zw||_inf``. The model is the closed-loop frequency response
+    linearised at a growing set of active frequencies (the peaks of every
+    trial loop and the local maxima of ``sigma_max``), each as the convex
+    constraint ``sigma_max(T_k + J_k d) <= t``. Steps are accepted on the norm
+    recomputed by :func:`lmispr.hinf.hinf_norm`.
+``convex-ritz-mixed`` (:func:`design_convex_ritz_mixed`)
+    Minimise ``J2`` subject to ``||T_zw||_inf <= gamma``: the H2 model of
+    ``convex-ritz-scp`` with the frequency slots as hard constraints; a step is
+    accepted only when the true ``J2`` falls and the recomputed norm stays at
+    most ``gamma``. :func:`mixed_tradeoff` traces ``J2`` against ``gamma``.
+``convex-ritz-robust`` (:func:`design_convex_ritz_robust`)
+    Minimise the worst case (or the mean) of ``J2^2`` over a set of plants (by
+    default the manipulator with tip-mass factors 0.5, 1, 1.5, 2), one
+    controller and one ``Kp`` for all: the linear models of every plant's
+    ``J2^2`` under the epigraph variable, with the Hessian of the worst one as
+    the metric.
+
+Starts are the SPR approximations (:func:`design_convex_ritz_approx`'s QP and
+pole search) of reference controllers -- the H-infinity central controller of
+:func:`lmispr.design.hinf_optimal.gamma_opt` and the H2 optimum -- and
+``n_random`` seeded perturbations of the best, all projected on the design
+set.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ...h2 import h2_norm
+from ...hinf import hinf_norm
+from ...plant import GeneralizedPlant
+from ...plants.family import DEFAULT_TIP_MASS_FACTORS, tip_mass_family
+from ..hinf_optimal import hinf_central_controller
+from ..lqg import design_h2_optimal
+from ..result import DesignResult, NotApplicable, make_result, require_square_plant
+from ._options import check_options, check_order, check_positive, check_solvers
+from .approx import APPROX_OPTIONS, approx_context
+from .minimax import MinimaxRun, ModelStep, run_minimax
+from .objectives import HinfProblem, MixedProblem, RobustProblem
+from .poles import PAPER_POLES, default_pole_grid, pole_bounds
+from .scp import _seed_points
+from .scp_step import Layout
+from .spr_set import DEFAULT_MARGIN, coefficients_info, design_certificate, ritz_controller
+
+__all__ = ["design_convex_ritz_hinf", "design_convex_ritz_mixed", "design_convex_ritz_robust", "mixed_tradeoff"]
+
+_COMMON: dict[str, Any] = {
+    "a": None, "n_random": None, "max_iter": None, "n_slots": 16, "margin": DEFAULT_MARGIN, "solver": "CLARABEL",
+    "fallback": "SCS", "certify": True, "time_limit": None, "sigma": 0.2, "start": None,
+}
+
+
+@dataclass(frozen=True)
+class _Start:
+    label: str
+    a: float
+    Cc: np.ndarray
+    Kp: np.ndarray | None
+
+
+class _Runner:
+    """The order-``N`` design set, its scaled layout and the runs of one design."""
+
+    def __init__(self, plant: GeneralizedPlant, N: int, opt: Mapping[str, Any], quick: bool, n_lin: int = 0,
+                 n_freq: int | None = None) -> None:
+        self.plant, self.N, self.opt, self.quick = plant, N, opt, quick
+        self.margin = check_positive(opt["margin"], "margin")
+        self.solvers = check_solvers(opt["solver"], opt["fallback"])
+        self.fixed_a = None if opt["a"] is None else check_positive(opt["a"], "a")
+        lo, hi = pole_bounds(plant)
+        self.loga = (math.log(min(lo, 0.5 * min(PAPER_POLES))), math.log(max(hi, 2.0 * max(PAPER_POLES))))
+        self.n_freq = int(opt["n_slots"]) if n_freq is None else n_freq
+        self.n_lin = n_lin
+        self.max_iter = int(opt["max_iter"] or (15 if quick else 40))
+        self.time_limit = float(opt["time_limit"] or (20.0 if quick else 50.0))
+        self.step: ModelStep | None = None
+        self.lay: Layout | None = None
+        self.t0 = time.perf_counter()
+
+    def layout_for(self, s: _Start) -> Layout:
+        m = self.plant.m
+        s_g = max(float(np.linalg.norm(s.Cc)) / (s.a * math.sqrt(s.Cc.size)), 1e-12)
+        s_k = max(float(np.linalg.norm(s.Kp)) / math.sqrt(m), 1e-12) if s.Kp is not None else 1.0
+        return Layout(self.N, m, s.Kp is not None, self.fixed_a is None, s_g, s_k, self.fixed_a or 1.0)
+
+    def run(self, make_problem: Callable[[Layout], Any], s: _Start) -> tuple[MinimaxRun, Layout] | None:
+        """Project the start on the design set and run the SCP from it (None if it is infeasible or unstable)."""
+        lay = self.layout_for(s)
+        if self.step is None:
+            self.step = ModelStep(lay.copy(), self.margin, self.solvers, self.loga, None, nz=self.plant.nz,
+                                  nw=self.plant.nw, n_freq=self.n_freq, n_lin=self.n_lin)
+        Cc = np.hstack([s.Cc, np.zeros((self.plant.m, self.N * self.plant.m - s.Cc.shape[1]))])
+        x, _ = self.step.project(lay.pack(s.a, Cc, s.Kp), lay.s_k)
+        if x is None:
+            return None
+        prob = make_problem(lay)
+        if not math.isfinite(prob.value(x)):
+            return None
+        left = self.time_limit - (time.perf_counter() - self.t0)
+        if left <= 0:
+            return None
+        r = run_minimax(prob, self.step, x, self.step.last_P, max_iter=self.max_iter, max_seconds=left)
+        return r, prob.lay
+
+    def result(self, method: str, r: MinimaxRun, lay: Layout, starts: list[dict[str, Any]],
+               extra: Mapping[str, Any], message: str) -> DesignResult:
+        a, Cc, Kp = lay.unpack(r.x)
+        ctrl = ritz_controller(a, Cc)
+        hn = hinf_norm(self.plant, ctrl, Kp)
+        cert = None if r.P is None else design_certificate(self.step.cone, r.P, a, lay.s_g, Cc, r.solve.solver,
+                                                            r.solve.status)
+        info: dict[str, Any] = {"a": a, "N": self.N, "Kp": None if Kp is None else Kp.tolist(), "Hinf": hn.value,
+                                "hinf": hn.to_dict(), "starts": starts, "iterations": r.iterations,
+                                "run_message": r.message, "lmi_certificate": cert, "margin": self.margin,
+                                "objective_history": [float(h) for h in r.history]}
+        info.update(coefficients_info(Cc, self.plant.m))
+        info.update(extra)
+        return make_result(method, self.plant, ctrl, Kp, family="convex", history=r.history,
+                           seconds=time.perf_counter() - self.t0, info=info, certify=self.opt["certify"],
+                           message=message)
+
+
+def _approx_start(plant: GeneralizedPlant, runner: _Runner, reference: Any, label: str) -> _Start | None:
+    """The SPR approximation of ``reference`` at order ``N`` (None where it does not apply)."""
+    opt = dict(APPROX_OPTIONS)
+    opt["reference"] = reference
+    try:
+        ctx = approx_context(plant, opt, runner.margin, runner.solvers)
+        best, _ = ctx.search(runner.N, default_pole_grid(plant, runner.quick), 1e-2, runner.fixed_a)
+    except (NotApplicable, ValueError, np.linalg.LinAlgError):
+        return None
+    if best is None:
+        return None
+    Kp = ctx.ref.Kp
+    return _Start(f"SPR approximation of the {label} (a = {best.a:.4g})", best.a, best.Cc, Kp)
+
+
+def _perturbed(s: _Start, rng: np.random.Generator, k: int, sigma: float) -> list[_Start]:
+    out = []
+    for i in range(k):
+        Cc = s.Cc * (1.0 + sigma * rng.standard_normal(s.Cc.shape))
+        a = s.a * math.exp(sigma * rng.standard_normal())
+        out.append(_Start(f"perturbation {i + 1} of the best start (sigma {sigma:g})", a, Cc, s.Kp))
+    return out
+
+
+def _given_start(plant: GeneralizedPlant, start: Any) -> _Start:
+    """A start from a Ritz DesignResult (``info['a']`` and ``h``/``H``) or a mapping ``{a, h | H | Cc, Kp}``."""
+    src = start.info if isinstance(start, DesignResult) else start
+    if not isinstance(src, Mapping) or "a" not in src or not ({"h", "H", "Cc"} & set(src)):
+        raise ValueError("start must be a Ritz DesignResult or a mapping with 'a' and 'h', 'H' or 'Cc'")
+    if "H" in src:
+        Cc = np.hstack([np.atleast_2d(np.asarray(H, dtype=float)) for H in src["H"]])
+    else:
+        Cc = np.atleast_2d(np.asarray(src["h"] if "h" in src else src["Cc"], dtype=float))
+    Kp = getattr(start, "Kp", None) if isinstance(start, DesignResult) else src.get("Kp")
+    Kp = None if Kp is None or plant.Cp is None else np.atleast_2d(np.asarray(Kp, dtype=float))
+    return _Start("given start", float(src["a"]), Cc, Kp)
+
+
+def _starts(plant: GeneralizedPlant, runner: _Runner, references: Sequence[tuple[Any, str]], seed: int,
+            score: Callable[[_Start], float]) -> list[_Start]:
+    """The approximation starts of the references, the given start, and seeded perturbations of the best."""
+    starts = [] if runner.opt["start"] is None else [_given_start(plant, runner.opt["start"])]
+    for ref, label in references:
+        s = _approx_start(plant, runner, ref, label)
+        if s is not None:
+            starts.append(s)
+    # the best first-order SPR controller a g / (s + a) (with Kp = k I) of a coarse grid: stabilising when any is
+    m = plant.m
+    for a0, gn, kp, _ in _seed_points(plant, default_pole_grid(plant, runner.quick), 1, runner.fixed_a):
+        starts.append(_Start(f"grid seed a = {a0:.4g}", a0, (a0 * gn) * np.eye(m), None if kp is None else kp * np.eye(m)))
+    if not starts:
+        raise NotApplicable(f"no SPR Ritz start could be built on {plant.name!r}")
+    n_random = runner.opt["n_random"]
+    n_random = (0 if runner.quick else 2) if n_random is None else int(n_random)
+    best = min(starts, key=score)
+    return starts + _perturbed(best, np.random.default_rng(seed), n_random, float(runner.opt["sigma"]))
+
+
+def _hinf_references(plant: GeneralizedPlant) -> list[tuple[Any, str]]:
+    refs: list[tuple[Any, str]] = []
+    try:
+        h2 = design_h2_optimal(plant, certify=False)
+    except ValueError:
+        h2 = None
+    try:
+        ctrl, Kp, _ = hinf_central_controller(plant, None if h2 is None or plant.Cp is None else h2.Kp)
+        refs.append(((ctrl, Kp), "H-infinity central controller"))
+    except (NotApplicable, ValueError):
+        pass
+    if h2 is not None:
+        refs.append((h2, "H2-optimal controller"))
+    return refs
+
+
+def _run_all(runner: _Runner, starts: list[_Start], make_problem: Callable[[Layout], Any]
+             ) -> tuple[tuple[MinimaxRun, Layout], list[dict[str, Any]]]:
+    best, info = None, []
+    for s in starts:
+        out = runner.run(make_problem, s)
+        info.append({"start": s.label, "a0": s.a, "objective": None if out is None else float(out[0].f),
+                     "iterations": None if out is None else out[0].iterations})
+        if out is not None and (best is None or out[0].f < best[0].f * (1.0 - 1e-9)):
+            best = out
+    if best is None:
+        raise NotApplicable(f"no start gives a feasible, stabilising SPR Ritz controller on {runner.plant.name!r}")
+    return best, info
+
+
+def design_convex_ritz_hinf(plant: GeneralizedPlant, *, N: int | None = None, quick: bool = False, seed: int = 0,
+                            **options: Any) -> DesignResult:
+    """Method ``convex-ritz-hinf``: minimise the closed-loop H-infinity norm over SPR Ritz controllers.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        Square; ``Kp`` is designed too when the plant has ``Cp``.
+    N : int, optional
+        Ritz terms (default 8; 4 when ``quick``).
+    quick : bool
+        No random starts, 15 iterations, a 20 s budget.
+    seed : int
+        Seeds the perturbed starts.
+    **options
+        ``a`` (fix the pole), ``start`` (a Ritz DesignResult or ``{a, h | H, Kp}``),
+        ``n_random`` (default 2), ``sigma`` (their relative size, 0.2),
+        ``max_iter`` (40 per start), ``n_slots`` (frequency slots, 16),
+        ``time_limit`` (50 s for all starts), ``margin``, ``solver``,
+        ``fallback``, ``certify``.
+
+    Returns
+    -------
+    DesignResult
+        ``info["Hinf"]`` and ``info["hinf"]`` (the verified bracket of
+        :func:`lmispr.hinf.hinf_norm`), the starts and the LMI certificate.
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> r = design_convex_ritz_hinf(lmispr.plants.pinned_beam(example=2), N=2, quick=True, certify=False)
+    >>> r.method, bool(r.info["hinf"]["lower"] <= r.info["Hinf"] <= r.info["hinf"]["upper"])
+    ('convex-ritz-hinf', True)
+    """
+    plant = require_square_plant(plant, "convex-ritz-hinf")
+    opt = check_options(options, _COMMON, "convex-ritz-hinf")
+    N = check_order(4 if quick else 8) if N is None else check_order(N)
+    runner = _Runner(plant, N, opt, quick)
+
+    def score(s: _Start) -> float:
+        return hinf_norm(plant, ritz_controller(s.a, s.Cc), s.Kp).value
+
+    starts = _starts(plant, runner, _hinf_references(plant), seed, score)
+    (r, lay), info = _run_all(runner, starts, lambda lay: HinfProblem(plant, lay, n_slots=runner.n_freq))
+    return runner.result("convex-ritz-hinf", r, lay, info, {"objective": "Hinf"},
+                         f"SCP on ||T||_inf from {len(starts)} start(s): {r.message}")

@@ -1,0 +1,476 @@
+"""Method ``hinf-optimal``: the unconstrained H-infinity optimum ``gamma_opt`` with a verified bracket.
+
+``gamma_opt`` plays for ``||T_zw||_inf`` the part that ``h2-optimal`` plays for
+``J2``: no controller, SPR or not, of any order, does better. It is computed
+from the full-order bounded-real-lemma LMIs in three steps.
+
+1. **The SDP minimum** (a guide and a cross-check). The Gahinet-Apkarian (1994) elimination form: a
+   ``gamma``-suboptimal controller of some order exists exactly when there are
+   symmetric ``R, S`` with
+
+   ``[N_R 0; 0 I]' [[A R + R A', R C1', B1], [C1 R, -g I, 0], [B1', 0, -g I]] [N_R 0; 0 I] < 0``,
+
+   ``[N_S 0; 0 I]' [[A' S + S A, S B1, C1'], [B1' S, -g I, 0], [C1, 0, -g I]] [N_S 0; 0 I] < 0``,
+
+   ``[[R, I], [I, S]] >= 0``, with ``N_R`` and ``N_S`` bases of the null
+   spaces of ``[B2', D12']`` and ``[C2, D21]`` (``D11 = D22 = 0`` on lmispr's
+   plants). ``g`` is minimised directly (linear in ``R, S, g``) on the
+   plant balanced by a power-of-two diagonal similarity.
+2. **The lower bound.** The largest level ``(1 - delta) g*`` (``delta`` from
+   ``rtol`` up) at which the same LMIs, *non-strict* and without any bound on
+   ``R, S``, are reported ``infeasible`` by the solver: since the non-strict set
+   contains the strict one, no controller reaches that level. This rests on
+   the solver's infeasibility certificate; an inaccurate status never counts.
+3. **The upper bound.** At ``(1 + delta) g*`` the Scherer-Gahinet-Chilali
+   (1997) change of variables with ``D_hat = 0`` (a strictly proper
+   controller) is solved with strict margins and ``||X||, ||Y||`` minimised for
+   conditioning; the controller is reconstructed with ``M = I``,
+   ``N = I - Y X`` and its closed-loop norm is **recomputed** with
+   :func:`lmispr.hinf.hinf_norm`. That norm, not the LMI level, is the upper
+   bound.
+
+A solver's own ``gamma`` is never reported as the norm of a controller (on
+the pinned beams python-control's ``hinfsyn`` reports values below the true
+optimum).
+
+Plants with a position output ``Cp``: with ``Kp`` given the bound is that of
+the prewrapped plant. Otherwise the lower bound treats ``Cp x`` as a further
+measurement (a controller ``u = -Kp Cp x - G y`` is one of those, so the bound
+holds for every ``Kp``), and the upper bound is the best prewrapped optimum over
+``Kp = k Kp_h2`` on a log grid around the H2-optimal gain.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..hinf import HinfNorm, hinf_norm
+from ..kyp import check_solver
+from ..plant import GeneralizedPlant, as_kp
+from ..systems import balance_realization
+from ._solve import solve_problem
+from .lqg import design_h2_optimal
+from .result import DesignResult, NotApplicable, make_result, require_square_plant
+
+__all__ = ["GammaOpt", "gamma_opt", "hinf_central_controller", "design_hinf_optimal"]
+
+
+@dataclass(frozen=True)
+class GammaOpt:
+    """The unconstrained H-infinity optimum with its verified bracket.
+
+    Attributes
+    ----------
+    lower : float
+        A level at which the full-order bounded-real-lemma LMIs are infeasible
+        (no controller of any order does better).
+    upper : float
+        The recomputed closed-loop norm of :attr:`controller`.
+    sdp : float
+        The SDP minimum of the elimination LMIs (a guide, not a bound).
+    controller : tuple of numpy.ndarray
+        A strictly proper ``(Ac, Bc, Cc)`` achieving ``upper`` (``u = -G y``).
+    Kp : numpy.ndarray or None
+        The prewrap gain used with it.
+    hinf : HinfNorm
+        Its verified closed-loop norm.
+    lower_status : str
+        The solver status at ``lower``.
+    measurement : str
+        ``"y"``, or ``"y and Cp x"`` for the lower bound of a plant with ``Cp``
+        and no given ``Kp``.
+    seconds : float
+    """
+
+    lower: float
+    upper: float
+    sdp: float
+    controller: tuple[np.ndarray, np.ndarray, np.ndarray]
+    Kp: np.ndarray | None
+    hinf: HinfNorm
+    lower_status: str
+    measurement: str
+    seconds: float
+
+    @property
+    def value(self) -> float:
+        """The upper bound: the norm a controller attains."""
+        return self.upper
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain floats and strings (no matrices)."""
+        return {"gamma_lower": float(self.lower), "gamma_upper": float(self.upper), "gamma_sdp": float(self.sdp),
+                "gap": float(self.upper / self.lower - 1.0) if self.lower > 0 else math.inf,
+                "lower_status": self.lower_status, "measurement": self.measurement,
+                "Kp": None if self.Kp is None else self.Kp.tolist(), "hinf": self.hinf.to_dict(),
+                "seconds": float(self.seconds)}
+
+
+@dataclass(frozen=True)
+class _Data:
+    """A plant's matrices in scaled time ``s = w0 s'`` after a power-of-two diagonal balancing of the state.
+
+    ``A / w0``, ``B / sqrt(w0)``, ``C / sqrt(w0)`` with ``w0`` the geometric mean
+    of the nonzero modal frequencies, then balanced and with a uniform state
+    scaling that equalises ``||B||`` and ``||C||``: ``P'(s') = P(w0 s')`` has the same norms;
+    a controller ``K'`` of the scaled plant is ``K(s) = K'(s / w0)``
+    (:meth:`unscale`).
+    """
+
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+    D12: np.ndarray
+    D21: np.ndarray
+    w0: float
+
+    @classmethod
+    def of(cls, plant: GeneralizedPlant, extra_measurement: np.ndarray | None = None) -> "_Data":
+        C2, D21 = plant.C2, plant.D21
+        if extra_measurement is not None:
+            C2 = np.vstack([C2, extra_measurement])
+            D21 = np.vstack([D21, np.zeros((extra_measurement.shape[0], plant.nw))])
+        lam = np.abs(np.linalg.eigvals(plant.A))
+        lam = lam[lam > 1e-9 * max(1.0, float(lam.max(initial=0.0)))]
+        w0 = float(np.exp(np.mean(np.log(lam)))) if lam.size else 1.0
+        r = math.sqrt(w0)
+        B = np.hstack([plant.B1, plant.B2]) / r
+        C = np.vstack([plant.C1, C2]) / r
+        A, Bb, Cb, _ = balance_realization(plant.A / w0, B, C)
+        # a uniform state scaling (a power of two) that gives B and C the same size
+        c = float(np.exp2(np.round(0.5 * np.log2(max(np.linalg.norm(Cb), 1e-300) / max(np.linalg.norm(Bb), 1e-300)))))
+        Bb, Cb = Bb * c, Cb / c
+        nw, nz = plant.nw, plant.nz
+        return cls(A, Bb[:, :nw], Bb[:, nw:], Cb[:nz], Cb[nz:], np.asarray(plant.D12), np.asarray(D21), w0)
+
+    def unscale(self, ctrl: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``K(s) = K'(s / w0)`` for a controller ``K'`` of the scaled plant."""
+        r = math.sqrt(self.w0)
+        return self.w0 * ctrl[0], r * ctrl[1], r * ctrl[2]
+
+
+def _elimination_lmis(d: _Data, gamma: Any, R: Any, S: Any) -> list:
+    """The Gahinet-Apkarian LMIs (non-strict) in ``R, S`` at level ``gamma`` (a cvxpy expression or number)."""
+    import cvxpy as cp
+
+    n, nz, nw = d.A.shape[0], d.C1.shape[0], d.B1.shape[1]
+    NR = sla.null_space(np.hstack([d.B2.T, d.D12.T]))
+    NS = sla.null_space(np.hstack([d.C2, d.D21]))
+
+    def sym(M: Any) -> Any:
+        return 0.5 * (M + M.T)
+
+    top_R = cp.bmat([[d.A @ R + R @ d.A.T, R @ d.C1.T], [d.C1 @ R, -gamma * np.eye(nz)]])
+    F_R = NR.T @ np.vstack([d.B1, np.zeros((nz, nw))])
+    L_R = cp.bmat([[NR.T @ top_R @ NR, F_R], [F_R.T, -gamma * np.eye(nw)]])
+    top_S = cp.bmat([[d.A.T @ S + S @ d.A, S @ d.B1], [d.B1.T @ S, -gamma * np.eye(nw)]])
+    F_S = NS.T @ np.vstack([d.C1.T, np.zeros((nw, nz))])
+    L_S = cp.bmat([[NS.T @ top_S @ NS, F_S], [F_S.T, -gamma * np.eye(nz)]])
+    coupling = cp.bmat([[R, np.eye(n)], [np.eye(n), S]])
+    return [sym(L_R) << 0, sym(L_S) << 0, sym(coupling) >> 0]
+
+
+def _status(problem: Any, solvers: tuple[str, ...]) -> tuple[str, str]:
+    """``(status, solver)``: the first definite answer (``optimal`` or ``infeasible``) of the solver chain."""
+    import cvxpy as cp
+
+    status, used = "not solved", ""
+    for s in solvers:
+        used = s
+        res = solve_problem(problem, (s,))
+        status = res.status
+        if problem.status in (cp.OPTIMAL, cp.INFEASIBLE):
+            return str(problem.status), s
+    return status, used
+
+
+def _sdp_minimum(d: _Data, solvers: tuple[str, ...]) -> tuple[float, str]:
+    """The SDP minimum of ``gamma`` over the elimination LMIs (NaN when no solver answers accurately)."""
+    import cvxpy as cp
+
+    n = d.A.shape[0]
+    R = cp.Variable((n, n), symmetric=True)
+    S = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable()
+    prob = cp.Problem(cp.Minimize(g), _elimination_lmis(d, g, R, S))
+    status, used = _status(prob, solvers)
+    if status != "optimal" or g.value is None:
+        return math.nan, f"{used}: {status}"
+    return float(g.value), used
+
+
+def _lmi_status(d: _Data, gamma: float, solvers: tuple[str, ...]) -> tuple[str, str]:
+    """The status of the non-strict elimination LMIs at ``gamma`` (``"infeasible"`` proves the bound)."""
+    import cvxpy as cp
+
+    n = d.A.shape[0]
+    R = cp.Variable((n, n), symmetric=True)
+    S = cp.Variable((n, n), symmetric=True)
+    return _status(cp.Problem(cp.Minimize(0), _elimination_lmis(d, float(gamma), R, S)), solvers)
+
+
+def _lower_bound(d: _Data, ref: float, rtol: float, solvers: tuple[str, ...]) -> tuple[float, str]:
+    """The largest ``(1 - delta) ref`` (``delta = rtol, 3 rtol, 10 rtol, ...``) proven infeasible."""
+    status = "not tried"
+    for delta in rtol * np.array([1.0, 3.0, 10.0, 30.0, 100.0, 300.0]):
+        if delta >= 0.5:
+            break
+        status, used = _lmi_status(d, (1.0 - delta) * ref, solvers)
+        if status == "infeasible":
+            return float((1.0 - delta) * ref), f"infeasible ({used}) at (1 - {delta:.3g}) x {ref:.9g}"
+    return 0.0, f"no level below {ref:.9g} was proven infeasible (last status: {status})"
+
+
+def _stable_riccati(H: np.ndarray) -> np.ndarray | None:
+    """The stabilising solution ``X = U21 U11^-1`` of the Riccati equation of the Hamiltonian ``H`` (None if none)."""
+    n = H.shape[0] // 2
+    try:
+        T, U, sdim = sla.schur(H, output="real", sort="lhp")
+    except (np.linalg.LinAlgError, ValueError):      # eigenvalues too close to the axis to be sorted
+        return None
+    if sdim != n:
+        return None
+    U11, U21 = U[:n, :n], U[n:, :n]
+    if np.linalg.cond(U11) > 1e12:
+        return None
+    X = np.linalg.solve(U11.T, U21.T).T
+    return 0.5 * (X + X.T)
+
+
+def _central_controller(d: _Data, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The strictly proper central controller at level ``gamma`` (two Riccati equations), ``u = -G y``.
+
+    ``X`` and ``Y`` are the stabilising solutions of the control and filter
+    H-infinity Riccati equations (with the cross terms ``D12'C1`` and
+    ``B1 D21'``); None unless both are positive semidefinite and
+    ``rho(X Y) < gamma^2``. The controller ``u = F xk``,
+    ``xk' = (A + B1 B1' X / g^2 + B2 F) xk + Z L (C2 xk + D21 B1' X xk / g^2 - y)``
+    with ``F = -R1^-1 (B2'X + D12'C1)``, ``L = -(Y C2' + B1 D21') R2^-1`` and
+    ``Z = (I - Y X / g^2)^-1`` (Glover and Doyle 1988).
+    """
+    A, B1, B2, C1, C2, D12, D21 = d.A, d.B1, d.B2, d.C1, d.C2, d.D12, d.D21
+    n, g2 = A.shape[0], gamma * gamma
+    R1, R2 = D12.T @ D12, D21 @ D21.T
+    Ax = A - B2 @ np.linalg.solve(R1, D12.T @ C1)
+    Qx = C1.T @ (np.eye(C1.shape[0]) - D12 @ np.linalg.solve(R1, D12.T)) @ C1
+    X = _stable_riccati(np.block([[Ax, B1 @ B1.T / g2 - B2 @ np.linalg.solve(R1, B2.T)], [-Qx, -Ax.T]]))
+    Ay = A - B1 @ D21.T @ np.linalg.solve(R2, C2)
+    Qy = B1 @ (np.eye(B1.shape[1]) - D21.T @ np.linalg.solve(R2, D21)) @ B1.T
+    Y = _stable_riccati(np.block([[Ay.T, C1.T @ C1 / g2 - C2.T @ np.linalg.solve(R2, C2)], [-Qy, -Ay]]))
+    if X is None or Y is None:
+        return None
+    tol = 1e-9 * max(1.0, float(np.abs(X).max()), float(np.abs(Y).max()))
+    if np.linalg.eigvalsh(X)[0] < -tol or np.linalg.eigvalsh(Y)[0] < -tol:
+        return None
+    if not float(np.max(np.abs(np.linalg.eigvals(X @ Y)))) < g2:
+        return None
+    F = -np.linalg.solve(R1, B2.T @ X + D12.T @ C1)
+    L = -np.linalg.solve(R2.T, (Y @ C2.T + B1 @ D21.T).T).T
+    Z = np.linalg.inv(np.eye(n) - Y @ X / g2)
+    Ak = A + B1 @ B1.T @ X / g2 + B2 @ F + Z @ L @ (C2 + D21 @ B1.T @ X / g2)
+    Bk = -Z @ L
+    return Ak, Bk, -F                               # u = F xk  ->  u = -G y with G = (Ak, Bk, -F)
+
+
+def _riccati_level(d: _Data, rtol: float) -> float:
+    """The smallest level (to ``rtol / 10``) at which the two-Riccati test passes (bisection)."""
+    hi = 1.0
+    while _central_controller(d, hi) is None:
+        hi *= 4.0
+        if hi > 1e12:
+            raise NotApplicable("no H-infinity level up to 1e12 passes the two-Riccati test")
+    lo = hi / 4.0
+    while lo > 1e-12 and _central_controller(d, lo) is not None:
+        hi, lo = lo, lo / 4.0
+    while hi / lo - 1.0 > 0.1 * rtol:
+        mid = math.sqrt(lo * hi)
+        if _central_controller(d, mid) is None:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _upper_bound(plant: GeneralizedPlant, d: _Data, Kp: np.ndarray | None, levels: Any, rtol: float
+                 ) -> tuple[float, Any, HinfNorm | None]:
+    """The best recomputed norm of the central controllers at ``(1 + delta) level`` for the given levels."""
+    best: tuple[float, Any, HinfNorm | None] = (math.inf, None, None)
+    cands = sorted({(1.0 + delta) * L for L in levels if math.isfinite(L)
+                    for delta in rtol * np.array([0.1, 0.3, 1.0, 3.0, 10.0, 30.0])})
+    for gamma in cands:
+        ctrl = _central_controller(d, gamma)
+        if ctrl is None:
+            continue
+        ctrl = d.unscale(ctrl)
+        try:
+            r = hinf_norm(plant, ctrl, Kp)
+        except RuntimeError:        # a badly conditioned controller: not a candidate
+            continue
+        if r.stable and r.upper < best[0]:
+            best = (r.upper, ctrl, r)
+    return best
+
+
+def _fixed_kp(plant: GeneralizedPlant, Kp: np.ndarray | None, rtol: float) -> tuple[float, Any, HinfNorm | None, _Data]:
+    """``(upper, controller, norm, data)`` of the plant prewrapped with ``Kp`` (two-Riccati route)."""
+    d = _Data.of(plant if Kp is None else plant.prewrap(Kp))
+    up, ctrl, r = _upper_bound(plant, d, Kp, [_riccati_level(d, rtol)], rtol)
+    return up, ctrl, r, d
+
+
+def hinf_central_controller(plant: GeneralizedPlant, Kp: Any = None, *, rtol: float = 1e-3
+                            ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray | None, HinfNorm]:
+    """The best central H-infinity controller near the two-Riccati optimum at a fixed ``Kp`` (no LMI bounds).
+
+    Returns ``(controller, Kp, hinf)`` with the recomputed norm. This is the
+    upper-bound half of :func:`gamma_opt`, for use as a reference (for
+    example the start of an SPR approximation).
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> ctrl, Kp, r = hinf_central_controller(lmispr.plants.pinned_beam(example=1))
+    >>> round(r.value, 2)
+    3.1
+    """
+    plant = require_square_plant(plant, "hinf-optimal")
+    K = None if Kp is None or plant.Cp is None else as_kp(Kp, plant.m)
+    if plant.Cp is not None and K is None:
+        raise ValueError(f"plant {plant.name!r} has a position output Cp: give the prewrap gain Kp")
+    up, ctrl, r, _ = _fixed_kp(plant, K, rtol)
+    if ctrl is None or r is None:
+        raise NotApplicable(f"no central H-infinity controller could be verified on {plant.name!r}")
+    return tuple(np.asarray(X) for X in ctrl), K, r
+
+
+def gamma_opt(plant: GeneralizedPlant, Kp: Any = None, *, rtol: float = 1e-3,
+              solver: str | tuple[str, ...] | None = None, n_kp: int = 9) -> GammaOpt:
+    """The unconstrained H-infinity optimum of ``plant`` with a verified bracket ``[lower, upper]``.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+    Kp : float or array_like, optional
+        Fix the prewrap gain (plants with ``Cp``); by default the lower bound
+        holds for every ``Kp`` and the upper bound is searched over ``Kp``.
+    rtol : float
+        The relative steps ``delta`` of the bracket start at ``rtol`` (default 1e-3).
+    solver : str or tuple of str, optional
+        The cvxpy SDP solver chain; the first definite status (optimal or
+        infeasible) counts. Default: Clarabel, then CVXOPT where installed
+        (Clarabel stops with a numerical error on the undamped arms; SCS, which
+        can be added, takes minutes there and ends inaccurate).
+    n_kp : int
+        Grid points of the ``Kp`` search (plants with ``Cp``, no ``Kp`` given).
+
+    Returns
+    -------
+    GammaOpt
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> g = gamma_opt(lmispr.plants.pinned_beam(example=2))
+    >>> bool(g.lower <= g.upper), bool(g.upper / g.lower < 1.01)
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    plant = require_square_plant(plant, "hinf-optimal")
+    if not (0 < rtol < 0.01):
+        raise ValueError(f"rtol must be in (0, 0.01), found {rtol!r}")
+    solvers = _solver_chain(solver)
+    K = None if Kp is None else as_kp(Kp, plant.m)
+    if K is not None and plant.Cp is None:
+        raise ValueError(f"Kp was given but plant {plant.name!r} has no position output Cp")
+    if plant.Cp is not None and K is None:
+        up, ctrl, r, _, K = _kp_search(plant, rtol, n_kp)
+        d_lo = _Data.of(plant, extra_measurement=np.asarray(plant.Cp))
+        measurement = "y and Cp x"
+    else:
+        up, ctrl, r, d_lo = _fixed_kp(plant, K, rtol)
+        measurement = "y"
+    if ctrl is None or r is None:
+        raise NotApplicable(f"no central H-infinity controller could be verified on {plant.name!r}")
+    g_sdp, sdp_solver = _sdp_minimum(d_lo, solvers)
+    if measurement == "y" and math.isfinite(g_sdp):    # central controllers just above the SDP minimum too
+        up2, ctrl2, r2 = _upper_bound(plant, d_lo, K, [g_sdp], rtol)
+        if up2 < up:
+            up, ctrl, r = up2, ctrl2, r2
+    ref = min(up, g_sdp) if math.isfinite(g_sdp) else up
+    lower, status = _lower_bound(d_lo, ref, rtol, solvers)
+    return GammaOpt(lower, up, g_sdp, tuple(np.asarray(X) for X in ctrl), K, r, status, measurement,
+                    time.perf_counter() - t0)
+
+
+def _solver_chain(solver: str | tuple[str, ...] | None) -> tuple[str, ...]:
+    if solver is None:
+        from ..kyp import sdp_solvers
+
+        avail = sdp_solvers()
+        return tuple(s for s in ("CLARABEL", "CVXOPT") if s in avail) or check_solver(None)
+    return tuple(dict.fromkeys(check_solver(solver)))
+
+
+def _kp_search(plant: GeneralizedPlant, rtol: float, n_kp: int):
+    """The best fixed-``Kp`` optimum over ``Kp = k Kp_h2``, ``k`` on a log grid, refined by golden section."""
+    K0 = np.asarray(design_h2_optimal(plant, certify=False).Kp)
+    seen: dict[float, tuple] = {}
+
+    def f(lk: float) -> float:
+        if lk not in seen:
+            K = math.exp(lk) * K0
+            try:
+                up, ctrl, r, d = _fixed_kp(plant, K, rtol)
+            except NotApplicable:
+                up, ctrl, r, d = math.inf, None, None, None
+            seen[lk] = (up, ctrl, r, d, K)
+        return seen[lk][0]
+
+    grid = np.linspace(math.log(0.1), math.log(10.0), max(int(n_kp), 3))
+    vals = [f(x) for x in grid]
+    i = int(np.argmin(vals))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    r_ = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(10):
+        x1, x2 = hi - r_ * (hi - lo), lo + r_ * (hi - lo)
+        if f(x1) <= f(x2):
+            hi = x2
+        else:
+            lo = x1
+    return min(seen.values(), key=lambda s: s[0])
+
+
+def design_hinf_optimal(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, certify: bool = True,
+                        **options: Any) -> DesignResult:
+    """Method ``hinf-optimal``: the controller of :func:`gamma_opt` (the H-infinity reference, not SPR).
+
+    ``info`` holds ``gamma_lower``, ``gamma_upper`` (the recomputed norm of the
+    returned controller), ``gamma_sdp`` and ``hinf``. ``quick`` uses a 5-point
+    ``Kp`` grid; ``seed`` is unused (the method is deterministic). Options are
+    passed to :func:`gamma_opt`.
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> r = design_hinf_optimal(lmispr.plants.pinned_beam(example=1), certify=False)
+    >>> r.method, bool(r.info["gamma_lower"] <= r.info["gamma_upper"])
+    ('hinf-optimal', True)
+    """
+    del seed
+    t0 = time.perf_counter()
+    opts = dict(options)
+    if quick:
+        opts.setdefault("n_kp", 5)
+    g = gamma_opt(plant, **opts)
+    return make_result("hinf-optimal", plant, g.controller, g.Kp, family="baseline", started=t0,
+                       info=g.to_dict(), certify=certify,
+                       message=(f"gamma_opt in [{g.lower:.6g}, {g.upper:.6g}] (full-order bounded-real-lemma LMIs; "
+                                f"upper = recomputed norm of this controller)"))
