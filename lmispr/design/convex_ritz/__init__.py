@@ -67,6 +67,12 @@ Two design programs
     falls below ``kkt_tol``. The order is swept ``N = 1 .. N_max`` with warm
     starts.
 
+Beyond nominal H2 (:mod:`lmispr.design.convex_ritz.hinf_designs`):
+``convex-ritz-hinf`` (minimise ``||T_zw||_inf``), ``convex-ritz-mixed``
+(``J2`` subject to ``||T_zw||_inf <= gamma``) and ``convex-ritz-robust`` (the
+worst ``J2`` over a set of plants) keep the same exact SPR set and replace the
+objective of the trust-region SCP (:mod:`lmispr.design.convex_ritz.minimax`).
+
 Notes
 -----
 The default reference of the approximation is
@@ -75,6 +81,10 @@ over ``Kp`` where the plant has ``Cp``); pass ``reference=`` to use another.
 """
 
 from .approx import design_convex_ritz_approx as design_convex_ritz_approx
+from .hinf_designs import design_convex_ritz_hinf as design_convex_ritz_hinf
+from .hinf_designs import design_convex_ritz_mixed as design_convex_ritz_mixed
+from .hinf_designs import design_convex_ritz_robust as design_convex_ritz_robust
+from .hinf_designs import mixed_tradeoff as mixed_tradeoff
 from .poles import PAPER_POLES as PAPER_POLES
 from .poles import pole_grid as pole_grid
 from .scp import design_convex_ritz_scp as design_convex_ritz_scp
@@ -89,7 +99,11 @@ __all__ = [
     "PAPER_POLES",
     "RitzSPRSet",
     "design_convex_ritz_approx",
+    "design_convex_ritz_hinf",
+    "design_convex_ritz_mixed",
+    "design_convex_ritz_robust",
     "design_convex_ritz_scp",
+    "mixed_tradeoff",
     "pole_grid",
     "ritz_controller",
 ]

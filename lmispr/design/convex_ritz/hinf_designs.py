@@ -57,7 +57,7 @@ from .spr_set import DEFAULT_MARGIN, coefficients_info, design_certificate, ritz
 __all__ = ["design_convex_ritz_hinf", "design_convex_ritz_mixed", "design_convex_ritz_robust", "mixed_tradeoff"]
 
 _COMMON: dict[str, Any] = {
-    "a": None, "n_random": None, "max_iter": None, "n_slots": 16, "margin": DEFAULT_MARGIN, "solver": "CLARABEL",
+    "a": None, "n_random": None, "max_iter": None, "n_slots": 12, "margin": DEFAULT_MARGIN, "solver": "CLARABEL",
     "fallback": "SCS", "certify": True, "time_limit": None, "sigma": 0.2, "start": None,
 }
 
@@ -99,8 +99,9 @@ class _Runner:
         """Project the start on the design set and run the SCP from it (None if it is infeasible or unstable)."""
         lay = self.layout_for(s)
         if self.step is None:
-            self.step = ModelStep(lay.copy(), self.margin, self.solvers, self.loga, None, nz=self.plant.nz,
-                                  nw=self.plant.nw, n_freq=self.n_freq, n_lin=self.n_lin)
+            r = min(2, self.plant.nz, self.plant.nw)      # the slots hold the top two singular directions
+            self.step = ModelStep(lay.copy(), self.margin, self.solvers, self.loga, None, nz=r, nw=r,
+                                  n_freq=self.n_freq, n_lin=self.n_lin)
         Cc = np.hstack([s.Cc, np.zeros((self.plant.m, self.N * self.plant.m - s.Cc.shape[1]))])
         x, _ = self.step.project(lay.pack(s.a, Cc, s.Kp), lay.s_k)
         if x is None:
@@ -133,7 +134,7 @@ class _Runner:
 
 
 def _approx_start(plant: GeneralizedPlant, runner: _Runner, reference: Any, label: str) -> _Start | None:
-    """The SPR approximation of ``reference`` at order ``N`` (None where it does not apply)."""
+    """The SPR approximation of ``reference`` (None: the H2 optimum) at order ``N`` (None where it does not apply)."""
     opt = dict(APPROX_OPTIONS)
     opt["reference"] = reference
     try:
@@ -237,7 +238,7 @@ def design_convex_ritz_hinf(plant: GeneralizedPlant, *, N: int | None = None, qu
     **options
         ``a`` (fix the pole), ``start`` (a Ritz DesignResult or ``{a, h | H, Kp}``),
         ``n_random`` (default 2), ``sigma`` (their relative size, 0.2),
-        ``max_iter`` (40 per start), ``n_slots`` (frequency slots, 16),
+        ``max_iter`` (40 per start), ``n_slots`` (frequency slots, 12),
         ``time_limit`` (50 s for all starts), ``margin``, ``solver``,
         ``fallback``, ``certify``.
 
@@ -266,3 +267,180 @@ def design_convex_ritz_hinf(plant: GeneralizedPlant, *, N: int | None = None, qu
     (r, lay), info = _run_all(runner, starts, lambda lay: HinfProblem(plant, lay, n_slots=runner.n_freq))
     return runner.result("convex-ritz-hinf", r, lay, info, {"objective": "Hinf"},
                          f"SCP on ||T||_inf from {len(starts)} start(s): {r.message}")
+
+
+def design_convex_ritz_mixed(plant: GeneralizedPlant, *, gamma: float | None = None, N: int | None = None,
+                             quick: bool = False, seed: int = 0, **options: Any) -> DesignResult:
+    """Method ``convex-ritz-mixed``: minimise ``J2`` over SPR Ritz controllers subject to ``||T_zw||_inf <= gamma``.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+    gamma : float, optional
+        The H-infinity bound. Default: 1.1 times the norm reached by
+        :func:`design_convex_ritz_hinf` (run first, and used as a start).
+    N, quick, seed, **options
+        As :func:`design_convex_ritz_hinf`; ``start`` may be a Ritz
+        DesignResult whose loop meets the bound (for example the design at a
+        nearby ``gamma``, as :func:`mixed_tradeoff` does).
+
+    Returns
+    -------
+    DesignResult
+        ``info["gamma"]``, ``info["Hinf"]`` (recomputed, at most ``gamma``) and
+        ``info["hinf_start"]`` when the H-infinity design was run.
+
+    Raises
+    ------
+    NotApplicable
+        If no start meets the bound.
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> r = design_convex_ritz_mixed(lmispr.plants.pinned_beam(example=2), gamma=2.2, N=2, quick=True, certify=False)
+    >>> bool(r.info["Hinf"] <= 2.2)
+    True
+    """
+    plant = require_square_plant(plant, "convex-ritz-mixed")
+    opt = check_options(options, _COMMON, "convex-ritz-mixed")
+    N = check_order(4 if quick else 8) if N is None else check_order(N)
+    extra: dict[str, Any] = {}
+    if gamma is None or opt["start"] is None:
+        hopt = dict(opt, certify=False)
+        hd = design_convex_ritz_hinf(plant, N=N, quick=quick, seed=seed, **hopt)
+        extra["hinf_start"] = {"Hinf": hd.info["Hinf"], "J2": hd.J2, "seconds": hd.seconds}
+        if gamma is None:
+            gamma = 1.1 * float(hd.info["Hinf"])
+        if opt["start"] is None and hd.info["Hinf"] <= gamma:
+            opt = dict(opt, start=hd)
+    gamma = check_positive(gamma, "gamma")
+    runner = _Runner(plant, N, opt, quick)
+    runner.max_iter = int(opt["max_iter"] or (15 if quick else 30))
+
+    def score(s: _Start) -> float:
+        ctrl = ritz_controller(s.a, s.Cc)
+        return h2_norm(plant, ctrl, s.Kp) if hinf_norm(plant, ctrl, s.Kp).upper <= gamma else math.inf
+
+    starts = _starts(plant, runner, [(None, "H2-optimal controller")], seed, score)
+    (r, lay), info = _run_all(runner, starts, lambda lay: MixedProblem(plant, lay, gamma, n_slots=runner.n_freq))
+    r.history[:] = [math.sqrt(h) for h in r.history]
+    extra.update({"gamma": gamma, "objective": "J2 subject to Hinf <= gamma"})
+    return runner.result("convex-ritz-mixed", r, lay, info, extra,
+                         f"SCP on J2 subject to ||T||_inf <= {gamma:.6g} from {len(starts)} start(s): {r.message}")
+
+
+def mixed_tradeoff(plant: GeneralizedPlant, gammas: Sequence[float] | None = None, *, n: int = 6,
+                   N: int | None = None, quick: bool = False, seed: int = 0, **options: Any) -> "Any":
+    """The trade-off curve ``J2`` against ``gamma`` of :func:`design_convex_ritz_mixed` (a DataFrame).
+
+    By default ``n`` levels from the norm of :func:`design_convex_ritz_hinf`
+    up to the H-infinity norm of the SPR approximation of the H2 optimum
+    (geometric spacing). Each level starts from the design of the previous
+    (tighter) one, which meets the looser bound, so ``J2`` does not increase
+    along the curve.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``gamma, J2, Hinf, verdict, seconds``; the first row is the
+        H-infinity design itself.
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> df = mixed_tradeoff(lmispr.plants.pinned_beam(example=2), [2.0, 2.4], N=2, quick=True, certify=False)
+    >>> list(df.columns), bool(df.J2.is_monotonic_decreasing)
+    (['gamma', 'J2', 'Hinf', 'verdict', 'seconds'], True)
+    """
+    import pandas as pd
+
+    opt = dict(options)
+    hd = design_convex_ritz_hinf(plant, N=N, quick=quick, seed=seed, **opt)
+    rows = [{"gamma": hd.info["Hinf"], "J2": hd.J2, "Hinf": hd.info["Hinf"], "verdict": hd.verdict,
+             "seconds": hd.seconds}]
+    if gammas is None:
+        s = _approx_start(plant, _Runner(plant, hd.info["N"], dict(_COMMON, **opt), quick), None, "H2 optimum")
+        top = hinf_norm(plant, ritz_controller(s.a, s.Cc), s.Kp).value if s is not None else 1.5 * hd.info["Hinf"]
+        gammas = np.geomspace(1.02 * hd.info["Hinf"], max(top, 1.05 * hd.info["Hinf"]), n)
+    prev = hd
+    for g in sorted(float(x) for x in gammas):
+        r = design_convex_ritz_mixed(plant, gamma=g, N=hd.info["N"], quick=quick, seed=seed,
+                                     **dict(opt, start=prev))
+        rows.append({"gamma": g, "J2": r.J2, "Hinf": r.info["Hinf"], "verdict": r.verdict, "seconds": r.seconds})
+        prev = r
+    return pd.DataFrame(rows)
+
+
+def design_convex_ritz_robust(plant: GeneralizedPlant, *, plants: Sequence[GeneralizedPlant] | None = None,
+                              factors: Sequence[float] = DEFAULT_TIP_MASS_FACTORS, mode: str = "worst",
+                              N: int | None = None, quick: bool = False, seed: int = 0,
+                              **options: Any) -> DesignResult:
+    """Method ``convex-ritz-robust``: one SPR Ritz controller (and ``Kp``) for a set of plants.
+
+    Minimises ``max_i J2_i`` (``mode="worst"``) or ``mean_i J2_i^2``
+    (``"mean"``) over ``plants``; by default the manipulator rebuilt with the
+    tip-mass ``factors`` (:func:`lmispr.plants.tip_mass_family`). Every plant
+    of the set is closed with the same ``(G, Kp)``; SPR gives stability on all
+    of them, the design gives performance on all of them.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The nominal plant (the result's ``J2`` is its own).
+    plants : sequence of GeneralizedPlant, optional
+        The set; default :func:`tip_mass_family` of ``plant`` at ``factors``.
+    factors : sequence of float
+        Default (0.5, 1, 1.5, 2).
+    mode : {"worst", "mean"}
+    N, quick, seed, **options
+        As :func:`design_convex_ritz_hinf`; ``start`` may be a nominal Ritz
+        design (for example ``convex-ritz-scp``'s), which the run can only
+        improve on.
+
+    Returns
+    -------
+    DesignResult
+        ``info["J2_set"]`` (one ``J2`` per plant), ``info["J2_worst"]``,
+        ``info["J2_mean"]``, ``info["factors"]``.
+
+    Raises
+    ------
+    NotApplicable
+        Without ``plants`` on a plant that is not a manipulator.
+
+    Examples
+    --------
+    >>> import lmispr
+    >>> r = design_convex_ritz_robust(lmispr.plants.single_link(), factors=(1.0, 2.0), N=2, quick=True,
+    ...                               certify=False)
+    >>> len(r.info["J2_set"]), bool(r.info["J2_worst"] >= r.J2)
+    (2, True)
+    """
+    plant = require_square_plant(plant, "convex-ritz-robust")
+    opt = check_options(options, _COMMON, "convex-ritz-robust")
+    N = check_order(4 if quick else 8) if N is None else check_order(N)
+    if plants is None:
+        try:
+            plants = tip_mass_family(plant, factors)
+        except ValueError as exc:
+            raise NotApplicable(f"convex-ritz-robust needs a set of plants: {exc}") from exc
+        labels: list[Any] = [float(f) for f in factors]
+    else:
+        plants = [require_square_plant(p, "convex-ritz-robust") for p in plants]
+        labels = [p.name for p in plants]
+    runner = _Runner(plant, N, opt, quick, n_lin=len(plants), n_freq=0)
+
+    def score(s: _Start) -> float:
+        vals = [h2_norm(p, ritz_controller(s.a, s.Cc), s.Kp) for p in plants]
+        return max(vals) if mode == "worst" else float(np.mean(np.square(vals)))
+
+    starts = _starts(plant, runner, [(None, "H2-optimal controller")], seed, score)
+    (r, lay), info = _run_all(runner, starts, lambda lay: RobustProblem(plants, lay, mode=mode))
+    a, Cc, Kp = lay.unpack(r.x)
+    J2s = [float(h2_norm(p, ritz_controller(a, Cc), Kp)) for p in plants]
+    r.history[:] = [math.sqrt(h) for h in r.history]
+    extra = {"J2_set": J2s, "J2_worst": max(J2s), "J2_mean": float(np.mean(J2s)), "factors": labels,
+             "mode": mode, "objective": f"{mode} J2 over {len(plants)} plants"}
+    return runner.result("convex-ritz-robust", r, lay, info, extra,
+                         f"SCP on the {mode} J2 over {len(plants)} plants from {len(starts)} start(s): {r.message}")

@@ -70,8 +70,14 @@ def _kp_ok(Kp: np.ndarray | None) -> bool:
 
 
 def _freq_pieces(plant: GeneralizedPlant, lay: Layout, x: np.ndarray, freqs: FrequencySet, scale: float,
-                 a: float, b: float) -> list:
-    """The embedded ``(T_k / scale, J_k / scale, a, b)`` at the selected frequencies."""
+                 a: float, b: float, directions: int = 2) -> list:
+    """The embedded ``(T_k / scale, J_k / scale, a, b)`` at the selected frequencies.
+
+    ``T_k`` and ``J_k`` are compressed to the top ``directions`` left and right
+    singular vectors of ``T(j w_k)``: ``sigma_max(U' (T + dT) V)`` is exact to
+    first order for a simple top singular value and follows its direction when
+    the top two cross, at a fraction of the size of the full ``nz x nw`` block.
+    """
     ctrl, Kp = _controller(lay, x)
     r = hinf_norm(plant, ctrl, Kp)
     freqs.add(r.omega)
@@ -79,7 +85,15 @@ def _freq_pieces(plant: GeneralizedPlant, lay: Layout, x: np.ndarray, freqs: Fre
     w = freqs.select(Azw, Bzw, Czw, r.omega)
     resp = loop_response(plant, ctrl, w, Kp)
     Jx = resp.jacobian(lay.controller_jacobian(x))
-    return [(embed(resp.T[k]) / scale, embed_jacobian(Jx[k]) / scale, a, b) for k in range(w.size)]
+    out = []
+    for k in range(w.size):
+        # the model lives in the span of the top `directions` singular pairs: U' (T + dT) V
+        U, _, Vh = np.linalg.svd(resp.T[k])
+        Ur, Vr = U[:, :directions], Vh[:directions].conj().T
+        Tk = Ur.conj().T @ resp.T[k] @ Vr
+        Jk = np.einsum("ia,ijd,jb->abd", Ur.conj(), Jx[k], Vr)
+        out.append((embed(Tk) / scale, embed_jacobian(Jk) / scale, a, b))
+    return out
 
 
 def _note_peak(plant: GeneralizedPlant, lay: Layout, freqs: FrequencySet, x: np.ndarray) -> None:
