@@ -7,7 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ...kyp import check_solver
+from ...certify.lmi import check_solver
 
 __all__ = ['check_order', 'check_positive', 'check_solvers', 'check_options']
 

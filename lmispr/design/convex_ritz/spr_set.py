@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ...kyp import check_kyp_certificate, check_solver, pr_kyp_constraints, spr_kyp_constraints
+from ...certify.check import check_kyp_certificate
+from ...certify.lmi import check_solver, pr_kyp_constraints, spr_kyp_constraints
 from ...parameterizations.ritz import ritz_realization
 from ._options import check_order, check_positive, check_solvers
 from .._solve import solve_problem
