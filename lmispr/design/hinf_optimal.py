@@ -51,7 +51,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..hinf import HinfNorm, hinf_norm
-from ..kyp import check_solver
+from ..certify.lmi import check_solver, sdp_solvers
 from ..plant import GeneralizedPlant, as_kp
 from ..systems import balance_realization
 from ._solve import solve_problem
@@ -412,8 +412,6 @@ def gamma_opt(plant: GeneralizedPlant, Kp: Any = None, *, rtol: float = 1e-3,
 
 def _solver_chain(solver: str | tuple[str, ...] | None) -> tuple[str, ...]:
     if solver is None:
-        from ..kyp import sdp_solvers
-
         avail = sdp_solvers()
         return tuple(s for s in ("CLARABEL", "CVXOPT") if s in avail) or check_solver(None)
     return tuple(dict.fromkeys(check_solver(solver)))

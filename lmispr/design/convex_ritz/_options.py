@@ -29,7 +29,7 @@ def check_positive(x: Any, name: str) -> float:
 
 
 def check_solvers(solver: str, fallback: str | None) -> tuple[str, ...]:
-    """The solver chain ``(solver, fallback)``, checked by :func:`lmispr.kyp.check_solver`."""
+    """The solver chain ``(solver, fallback)``, checked by :func:`lmispr.certify.lmi.check_solver`."""
     chain = check_solver([solver] if fallback is None else [solver, fallback])
     return tuple(dict.fromkeys(chain))
 
