@@ -42,14 +42,17 @@ from scipy.optimize import minimize_scalar
 
 from .h2 import STABILITY_RTOL, closed_loop
 from .plant import GeneralizedPlant
-from .systems import as_matrix, as_square_matrix, balance_realization
+from .certify.realization import balance_realization
+from .systems import as_matrix, as_square_matrix
 
 __all__ = [
+    "FrequencySet",
     "HinfNorm",
     "HinfGradient",
     "LoopResponse",
     "hinf_norm",
     "hinf_norm_and_gradient",
+    "candidate_frequencies",
     "loop_response",
     "sigma_max",
     "system_hinf_norm",
@@ -193,6 +196,58 @@ class LoopResponse:
         gCc = -np.real(np.outer(a_o, b_c))
         gKp = None if self.Yp is None else -np.real(np.outer(a_o, self.Yp[i] @ v))
         return float(s[0]), float(gap), (gAc, gBc, gCc, gKp)
+
+
+def candidate_frequencies(Azw: np.ndarray, n_log: int = 120) -> np.ndarray:
+    """A grid that resolves every resonance of ``Azw``: a log grid plus 13 points across each pole.
+
+    Examples
+    --------
+    >>> w = candidate_frequencies(np.array([[0.0, 1.0], [-4.0, -0.04]]))
+    >>> bool(w.min() == 0.0), bool(np.any(np.abs(w - 2.0) < 0.01))
+    (True, True)
+    """
+    lam = np.linalg.eigvals(Azw)
+    mag = np.abs(lam)
+    mag = mag[mag > 1e-12 * max(1.0, float(mag.max(initial=1.0)))]
+    lo, hi = (1e-2 * mag.min(), 1e2 * mag.max()) if mag.size else (1e-2, 1e2)
+    pts = [[0.0], np.geomspace(lo, hi, n_log)]
+    for z in lam:
+        if z.imag > 0:
+            pts.append(z.imag + abs(z.real) * np.linspace(-3.0, 3.0, 13))
+    w = np.unique(np.concatenate(pts))
+    return w[w >= 0.0]
+
+
+class FrequencySet:
+    """The active frequencies of a nonsmooth H-infinity method: the peaks seen so far and the current local maxima.
+
+    Examples
+    --------
+    >>> fs = FrequencySet(2)
+    >>> fs.add(2.0)
+    >>> A, B, C = np.array([[0.0, 1.0], [-4.0, -0.04]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+    >>> [round(float(w), 2) for w in fs.select(A, B, C, 2.0)]
+    [2.0, 2.0]
+    """
+
+    def __init__(self, n_slots: int) -> None:
+        self.n_slots = int(n_slots)
+        self.seen: list[float] = []
+
+    def add(self, w: float) -> None:
+        if math.isfinite(w) and not any(abs(w - v) <= 1e-9 * max(1.0, abs(v)) for v in self.seen):
+            self.seen.append(float(w))
+
+    def select(self, Azw: np.ndarray, Bzw: np.ndarray, Czw: np.ndarray, peak: float) -> np.ndarray:
+        """Up to ``n_slots`` frequencies with the largest ``sigma_max``: the seen peaks and the grid's local maxima."""
+        w = candidate_frequencies(Azw)
+        s = sigma_max(Azw, Bzw, Czw, w)
+        interior = np.r_[True, s[1:] >= s[:-1]] & np.r_[s[:-1] >= s[1:], True]
+        cand = np.unique(np.concatenate([w[interior], np.asarray(self.seen + [peak], dtype=float)]))
+        sc = sigma_max(Azw, Bzw, Czw, cand)
+        order = np.argsort(-sc)[:self.n_slots]
+        return cand[order]
 
 
 def _prewrap_output(plant: GeneralizedPlant, Kp: Any) -> np.ndarray | None:

@@ -53,7 +53,7 @@ import scipy.linalg as sla
 from ..hinf import HinfNorm, hinf_norm
 from ..certify.lmi import check_solver, sdp_solvers
 from ..plant import GeneralizedPlant, as_kp
-from ..systems import balance_realization
+from ..certify.realization import balance_realization
 from ._solve import solve_problem
 from .lqg import design_h2_optimal
 from .result import DesignResult, NotApplicable, make_result, require_square_plant

@@ -15,49 +15,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from ...h2 import closed_loop
-from ...hinf import hinf_norm, loop_response, sigma_max
+from ...hinf import FrequencySet, hinf_norm, loop_response
 from ...plant import GeneralizedPlant
 from .minimax import LocalModel, embed, embed_jacobian
 from .scp_step import H2Objective, Layout
 from .spr_set import ritz_controller
 
-__all__ = ["FrequencySet", "HinfProblem", "MixedProblem", "RobustProblem"]
-
-
-def _candidate_frequencies(Azw: np.ndarray, n_log: int = 120) -> np.ndarray:
-    """A grid that resolves every resonance of the loop: a log grid plus points across each lightly damped pole."""
-    lam = np.linalg.eigvals(Azw)
-    mag = np.abs(lam)
-    mag = mag[mag > 1e-12 * max(1.0, float(mag.max(initial=1.0)))]
-    lo, hi = (1e-2 * mag.min(), 1e2 * mag.max()) if mag.size else (1e-2, 1e2)
-    pts = [[0.0], np.geomspace(lo, hi, n_log)]
-    for z in lam:
-        if z.imag > 0:
-            pts.append(z.imag + abs(z.real) * np.linspace(-3.0, 3.0, 13))
-    w = np.unique(np.concatenate(pts))
-    return w[w >= 0.0]
-
-
-class FrequencySet:
-    """The active frequencies: the peaks seen so far and the local maxima of ``sigma_max`` at the current loop."""
-
-    def __init__(self, n_slots: int) -> None:
-        self.n_slots = int(n_slots)
-        self.seen: list[float] = []
-
-    def add(self, w: float) -> None:
-        if math.isfinite(w) and not any(abs(w - v) <= 1e-9 * max(1.0, abs(v)) for v in self.seen):
-            self.seen.append(float(w))
-
-    def select(self, Azw: np.ndarray, Bzw: np.ndarray, Czw: np.ndarray, peak: float) -> np.ndarray:
-        """Up to ``n_slots`` frequencies with the largest ``sigma_max``: the seen peaks and the grid's local maxima."""
-        w = _candidate_frequencies(Azw)
-        s = sigma_max(Azw, Bzw, Czw, w)
-        interior = np.r_[True, s[1:] >= s[:-1]] & np.r_[s[:-1] >= s[1:], True]
-        cand = np.unique(np.concatenate([w[interior], np.asarray(self.seen + [peak], dtype=float)]))
-        sc = sigma_max(Azw, Bzw, Czw, cand)
-        order = np.argsort(-sc)[:self.n_slots]
-        return cand[order]
+__all__ = ["HinfProblem", "MixedProblem", "RobustProblem"]
 
 
 def _controller(lay: Layout, x: np.ndarray) -> tuple[Any, Any]:

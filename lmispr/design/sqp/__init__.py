@@ -56,6 +56,10 @@ from .driver import OptimizationRun as OptimizationRun
 from .driver import SQPSettings as SQPSettings
 from .driver import UnstableStart as UnstableStart
 from .driver import optimize as optimize
+from .hinf import design_ritz_hinf as design_ritz_hinf
+from .hinf import design_state_space_hinf as design_state_space_hinf
+from .hinf import design_third_order_hinf as design_third_order_hinf
+from .hinf import optimize_hinf as optimize_hinf
 from .ritz import design_ritz as design_ritz
 from .ritz import ritz_evolution_table as ritz_evolution_table
 from .seed import first_order_seed as first_order_seed
@@ -66,6 +70,10 @@ __all__ = [
     "design_third_order",
     "design_ritz",
     "design_state_space",
+    "design_third_order_hinf",
+    "design_ritz_hinf",
+    "design_state_space_hinf",
+    "optimize_hinf",
     "ritz_evolution_table",
     "first_order_seed",
     "optimize",
@@ -84,4 +92,7 @@ METHODS: dict[str, Callable[..., DesignResult]] = {
     "paper-third-order": design_third_order,
     "paper-ritz": design_ritz,
     "paper-state-space": design_state_space,
+    "paper-third-order-hinf": design_third_order_hinf,
+    "paper-ritz-hinf": design_ritz_hinf,
+    "paper-state-space-hinf": design_state_space_hinf,
 }

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -16,7 +16,29 @@ from .driver import OptimizationRun, SQPSettings, best_run, settings_for, try_op
 from .finish import finish
 from .seed import first_order_seed, kp_matrix
 
-__all__ = ['design_ritz', 'ritz_evolution_table']
+__all__ = ['design_ritz', 'ritz_evolution_table', 'exact_spr_constraint']
+
+
+def exact_spr_constraint(par: RitzParameterization, scale: float, margin: float
+                         ) -> tuple[Callable[[np.ndarray], float], Callable[[np.ndarray], np.ndarray]]:
+    """``(fun, jac)`` of the exact SPR constraint ``min_w a (1 + (w/a)^2) Re g(jw) / scale - margin >= 0``.
+
+    The minimum over all frequencies is that of a polynomial on ``[-1, 1]``
+    (:func:`lmispr.parameterizations.ritz_spr_minimum`); its gradient is the
+    Danskin gradient ``psi(nu*) / scale`` at the minimiser.
+    """
+    hs = par.h_slice
+
+    def exact(x: np.ndarray) -> float:
+        return ritz_spr_minimum(x[hs])[0] / scale - margin
+
+    def exact_jac(x: np.ndarray) -> np.ndarray:
+        _, nu_star = ritz_spr_minimum(x[hs])
+        J = np.zeros(par.size)
+        J[hs] = ritz_spr_basis(par.N, [nu_star])[0] / scale
+        return J
+
+    return exact, exact_jac
 
 
 def _ritz_stage(plant: GeneralizedPlant, par: RitzParameterization, x0: np.ndarray, settings: SQPSettings,
@@ -25,18 +47,7 @@ def _ritz_stage(plant: GeneralizedPlant, par: RitzParameterization, x0: np.ndarr
     """One Ritz optimisation: the grid constraints, the exact constraint and the exchange safeguard."""
     scale = max(float(np.max(np.abs(x0[par.h_slice]))), 1e-300)
     grid = np.unique(np.concatenate([[0.0], nu, [np.inf]]))
-    hs = par.h_slice
-
-    def exact(x: np.ndarray) -> float:
-        return ritz_spr_minimum(x[hs])[0] / scale - margin
-
-    def exact_jac(x: np.ndarray) -> np.ndarray:
-        # Danskin: the gradient of min_nu q(nu; h) is psi(nu*) at the minimiser.
-        _, nu_star = ritz_spr_minimum(x[hs])
-        J = np.zeros(par.size)
-        J[hs] = ritz_spr_basis(par.N, [nu_star])[0] / scale
-        return J
-
+    exact, exact_jac = exact_spr_constraint(par, scale, margin)
     added: list[float] = []
     run = None
     x = x0
