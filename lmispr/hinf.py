@@ -53,6 +53,7 @@ __all__ = [
     "hinf_norm",
     "hinf_norm_and_gradient",
     "candidate_frequencies",
+    "is_hurwitz_loop",
     "loop_response",
     "sigma_max",
     "system_hinf_norm",
@@ -250,6 +251,18 @@ class FrequencySet:
         return cand[order]
 
 
+def is_hurwitz_loop(Azw: np.ndarray, lam: np.ndarray | None = None) -> bool:
+    """The stability test of :func:`hinf_norm` (and of :func:`lmispr.h2_norm`): abscissa below ``-1e-12 max(1, ||Azw||_1)``.
+
+    Examples
+    --------
+    >>> is_hurwitz_loop(np.array([[-1.0]])), is_hurwitz_loop(np.array([[0.0]]))
+    (True, False)
+    """
+    lam = np.linalg.eigvals(Azw) if lam is None else lam
+    return not lam.size or float(np.max(lam.real)) < -STABILITY_RTOL * max(1.0, float(np.linalg.norm(Azw, 1)))
+
+
 def _prewrap_output(plant: GeneralizedPlant, Kp: Any) -> np.ndarray | None:
     return None if Kp is None or plant.Cp is None else np.asarray(plant.Cp, dtype=float)
 
@@ -364,7 +377,7 @@ def system_hinf_norm(A: Any, B: Any, C: Any, *, rtol: float = 1e-7, axis_tol: fl
     Bzw = as_matrix(B, "B", (n, None), rows_meaning="the state dimension")
     Czw = as_matrix(C, "C", (None, n), cols_meaning="the state dimension")
     lam = np.linalg.eigvals(Azw)
-    if lam.size and not float(np.max(lam.real)) < -STABILITY_RTOL * max(1.0, float(np.linalg.norm(Azw, 1))):
+    if not is_hurwitz_loop(Azw, lam):
         return HinfNorm(math.inf, math.inf, math.inf, math.nan, math.nan, axis_tol, 0, False)
     A, B, C, _ = balance_realization(Azw, Bzw, Czw)
     BB, CC = B @ B.T, C.T @ C

@@ -1,4 +1,4 @@
-"""Plots: Bode, singular-value and Hermitian-part plots, responses, robustness curves.
+"""Plots: Bode, singular-value and Hermitian-part plots, responses, robustness curves, J2 against H-infinity.
 
 matplotlib is imported inside the functions, so importing this module is cheap.
 """
@@ -20,8 +20,10 @@ __all__ = [
     "plot_bode",
     "plot_hermitian_part",
     "plot_initial_response",
+    "plot_j2_hinf",
     "plot_ranking_bars",
     "plot_tip_mass_robustness",
+    "plot_tradeoff",
 ]
 
 #: Bar colours of :func:`plot_ranking_bars`, by certification verdict.
@@ -403,5 +405,69 @@ def plot_ranking_bars(ax: "Axes", methods: Sequence[str], ratios: Sequence[float
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set_xlim(left, right * 1.25)
     ax.set_xlabel("J2 above the H2 optimum (%)")
+    if title:
+        ax.set_title(title, fontsize=10)
+
+
+def plot_j2_hinf(ax: "Axes", points: Mapping[str, tuple[float, float]], *, j2_opt: float | None = None,
+                 gamma_opt: float | None = None, title: str | None = None) -> None:
+    """``J2`` against ``||T_zw||_inf`` of a set of designs, with the two optima as the axes' lower bounds.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    points : mapping
+        Label -> ``(Hinf, J2)``; non-finite points are left out.
+    j2_opt, gamma_opt : float, optional
+        The unconstrained H2 and H-infinity optima, drawn as a horizontal and
+        a vertical line: no design lies below or to the left of them.
+    title : str, optional
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> from matplotlib.figure import Figure
+    >>> ax = Figure().subplots()
+    >>> plot_j2_hinf(ax, {"a": (3.2, 2.1), "b": (4.0, 2.0)}, j2_opt=1.98, gamma_opt=3.1)
+    >>> ax.get_xlabel(), len(ax.lines)
+    ('closed-loop ||T||_inf', 4)
+    """
+    for k, (h, j) in points.items():
+        if math.isfinite(h) and math.isfinite(j):
+            ax.plot([h], [j], "o", ms=5, label=k)
+    if gamma_opt is not None and math.isfinite(gamma_opt):
+        ax.axvline(gamma_opt, color="k", ls=":", lw=0.9, label="gamma_opt (H-infinity optimum)")
+    if j2_opt is not None and math.isfinite(j2_opt):
+        ax.axhline(j2_opt, color="k", ls="--", lw=0.9, label="H2 optimum")
+    ax.set_xlabel("closed-loop ||T||_inf")
+    ax.set_ylabel("J2")
+    ax.grid(True, alpha=0.3)
+    if title:
+        ax.set_title(title, fontsize=10)
+
+
+def plot_tradeoff(ax: "Axes", gamma: Sequence[float], J2: Sequence[float], Hinf: Sequence[float], *,
+                  j2_opt: float | None = None, gamma_opt: float | None = None, title: str | None = None) -> None:
+    """The mixed H2/H-infinity trade-off: ``J2`` against the bound ``gamma`` and the achieved norm.
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> from matplotlib.figure import Figure
+    >>> ax = Figure().subplots()
+    >>> plot_tradeoff(ax, [3.1, 3.5], [2.9, 2.1], [3.1, 3.49], j2_opt=1.98, gamma_opt=3.1)
+    >>> len(ax.lines)
+    4
+    """
+    ax.plot(Hinf, J2, "o-", label="SPR mixed designs (at their achieved ||T||_inf)")
+    ax.plot(gamma, J2, "x", color="C1", label="the bound gamma")
+    if gamma_opt is not None and math.isfinite(gamma_opt):
+        ax.axvline(gamma_opt, color="k", ls=":", lw=0.9, label="gamma_opt")
+    if j2_opt is not None and math.isfinite(j2_opt):
+        ax.axhline(j2_opt, color="k", ls="--", lw=0.9, label="H2 optimum")
+    ax.set_xlabel("||T||_inf")
+    ax.set_ylabel("J2")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
     if title:
         ax.set_title(title, fontsize=10)

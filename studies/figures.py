@@ -43,8 +43,10 @@ from lmispr.plotting import (
     plot_bode,
     plot_hermitian_part,
     plot_initial_response,
+    plot_j2_hinf,
     plot_ranking_bars,
     plot_tip_mass_robustness,
+    plot_tradeoff,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -272,6 +274,40 @@ def _ranking_figure(result: "StudyResult") -> Path | None:
     return _save(fig, result.out / "figures" / "ranking.png")
 
 
+def _reference_value(result: "StudyResult", plant: str, method: str, column: str) -> float | None:
+    g = result.ranking[(result.ranking["plant"] == plant) & (result.ranking["method"] == method)][column]
+    return float(g.iloc[0]) if len(g) and np.isfinite(g.iloc[0]) else None
+
+
+def _j2_hinf_figure(result: "StudyResult") -> Path | None:
+    """J2 against ||T||_inf of every certified design, per plant, with the H2 and H-infinity optima."""
+    rk = result.ranking
+    plants = [p for p in dict.fromkeys(rk["plant"]) if np.isfinite(rk[rk["plant"] == p]["Hinf"]).any()]
+    if not plants:
+        return None
+    fig, ax = _figure(len(plants), height=3.0)
+    for i, p in enumerate(plants):
+        g = rk[(rk["plant"] == p) & (rk["verdict"] == "certified")]
+        pts = {m: (float(h), float(j)) for m, h, j in zip(g["method"], g["Hinf"], g["J2"])}
+        gam = _reference_value(result, p, "hinf-optimal", "Hinf")
+        plot_j2_hinf(ax[i, 0], pts, j2_opt=_reference_value(result, p, "h2-optimal", "J2"), gamma_opt=gam,
+                     title=f"{p}: certified SPR designs (the lines are the unconstrained optima)")
+        ax[i, 0].legend(fontsize=6, ncols=2)
+    return _save(fig, result.out / "figures" / "j2_vs_hinf.png")
+
+
+def _tradeoff_figure(result: "StudyResult") -> Path | None:
+    df = getattr(result, "tradeoff", None)
+    if df is None or not len(df):
+        return None
+    p = result.tradeoff_plant
+    fig, ax = _figure(1, height=3.2)
+    plot_tradeoff(ax[0, 0], df["gamma"], df["J2"], df["Hinf"], j2_opt=_reference_value(result, p, "h2-optimal", "J2"),
+                  gamma_opt=_reference_value(result, p, "hinf-optimal", "Hinf"),
+                  title=f"{p}: SPR mixed H2/H-infinity designs, J2 subject to ||T||_inf <= gamma")
+    return _save(fig, result.out / "figures" / f"{p}_tradeoff.png")
+
+
 def _draw(label: str, name: str, args: tuple[Any, ...], result: Any) -> tuple[str, list[Path], str]:
     """Draw one figure; returns (label, paths, error message or "")."""
     try:
@@ -300,6 +336,8 @@ def _figure_tasks(result: "StudyResult") -> list[tuple[str, str, tuple[Any, ...]
             if model.is_siso:
                 tasks += [(f"{plant}/{o.method} response", "_response_figure", (plant, o.method)) for o in designs]
     tasks.append(("Ritz evolution", "_evolution_figure", ()))
+    tasks.append(("J2 against Hinf", "_j2_hinf_figure", ()))
+    tasks.append(("mixed trade-off", "_tradeoff_figure", ()))
     tasks.append(("ranking", "_ranking_figure", ()))
     return tasks
 

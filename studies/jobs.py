@@ -225,6 +225,7 @@ def _run_job(job: Job, t0: float) -> JobOutcome:
         if not verified:
             record["verdict"] = "inconclusive"
             record["message"] = f"{record.get('message', '')} [certificate failed its independent check: {why}]"
+    record.update(_hinf_record(plant, result))
     evolution = result.info.get("evolution") if isinstance(result.info, Mapping) else None
     evolution = jsonable(list(evolution)) if evolution else None
 
@@ -239,6 +240,28 @@ def _run_job(job: Job, t0: float) -> JobOutcome:
                 robustness = {"error": f"{type(exc).__name__}: {exc}"}
     return JobOutcome(status="ok", message=str(result.message), wall_seconds=time.perf_counter() - t0,
                       result=record, evolution=evolution, robustness=robustness, **base)
+
+
+#: ``info`` entries of the H-infinity, mixed and robust designs copied into the job record (and the report).
+INFO_KEYS = ("gamma_lower", "gamma_upper", "gamma_sdp", "lower_status", "measurement", "gamma", "J2_set", "J2_worst",
+             "factors", "mode", "Hinf_start", "J2_start", "start")
+
+
+def _hinf_record(plant: Any, result: Any) -> dict[str, Any]:
+    """``Hinf`` (the recomputed closed-loop norm of every controller, ``None`` when unstable), its bracket and
+    the summary entries of ``info`` (:data:`INFO_KEYS`)."""
+    from lmispr.hinf import hinf_norm
+
+    try:
+        hn = hinf_norm(plant, (result.Ac, result.Bc, result.Cc), result.Kp)
+        out: dict[str, Any] = {"Hinf": hn.value if math.isfinite(hn.value) else None, "hinf": jsonable(hn.to_dict())}
+    except Exception as exc:  # noqa: BLE001 - a failing norm must not lose the design
+        out = {"hinf": {"error": f"{type(exc).__name__}: {exc}"}}
+    info = result.info if isinstance(result.info, Mapping) else {}
+    summary = {k: info[k] for k in INFO_KEYS if k in info}
+    if summary:
+        out["info"] = jsonable(summary)
+    return out
 
 
 def error_outcome(job: Job, message: str, seconds: float = 0.0) -> JobOutcome:

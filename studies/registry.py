@@ -399,9 +399,10 @@ def default_registry() -> Registry:
 
     Plants: ``single-link``, ``two-link`` (manipulators, tip-mass sweep) and
     ``beam1`` to ``beam4``, each built with its constructor's defaults.
-    Methods: ``h2-optimal`` (the reference row), the paper's three
-    parameterizations, the two convex Ritz designs and the literature
-    baselines.
+    Methods: ``h2-optimal`` and ``hinf-optimal`` (the reference rows), the
+    paper's three parameterizations (for J2 and for the H-infinity norm), the
+    convex Ritz designs (J2, H-infinity, mixed, robust over the tip mass) and
+    the literature baselines.
 
     Examples
     --------
@@ -434,6 +435,21 @@ def default_registry() -> Registry:
       description="fixed-pole Ritz design as a convex program in h_n, exact SPR by KYP")
     m("convex-ritz-scp", "lmispr.design.convex_ritz:design_convex_ritz_scp", family="convex",
       description="fixed-pole Ritz design by sequential convex programming")
+    m("hinf-optimal", "lmispr.design.hinf_optimal:design_hinf_optimal", family="baseline",
+      description="unconstrained H-infinity optimum gamma_opt (bounded-real-lemma LMIs; the Hinf reference row)")
+    m("convex-ritz-hinf", "lmispr.design.convex_ritz:design_convex_ritz_hinf", family="convex",
+      description="SPR Ritz design minimising ||T||_inf by SCP with active peak frequencies, exact SPR by KYP")
+    m("convex-ritz-mixed", "lmispr.design.convex_ritz:design_convex_ritz_mixed", family="convex",
+      description="SPR Ritz design minimising J2 subject to ||T||_inf <= 1.1 x the convex-ritz-hinf norm")
+    m("convex-ritz-robust", "lmispr.design.convex_ritz:design_convex_ritz_robust", family="convex",
+      plants=("single-link", "two-link"),
+      description="SPR Ritz design minimising the worst J2 over the tip-mass factors 0.5, 1, 1.5, 2")
+    m("paper-third-order-hinf", "lmispr.design.sqp:design_third_order_hinf", family="paper",
+      description="third-order SPR controller minimising ||T||_inf (SLSQP with frequency exchange)")
+    m("paper-ritz-hinf", "lmispr.design.sqp:design_ritz_hinf", family="paper",
+      description="paper Ritz SPR controller (n = 5) minimising ||T||_inf (SLSQP with frequency exchange)")
+    m("paper-state-space-hinf", "lmispr.design.sqp:design_state_space_hinf", family="paper",
+      description="full-order KYP-constructed SPR controller minimising ||T||_inf (SLSQP with frequency exchange)")
     m("dissipative-lqg", "baselines.dissipative_lqg:design_dissipative_lqg", family="baseline",
       description="dissipative LQG (Lozano-Leal and Joshi)")
     m("geromel-gapski", "baselines.geromel_gapski:design_geromel_gapski", family="baseline",

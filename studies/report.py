@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from .hinf_report import hinf_markdown
 from .results import RANKING_COLUMNS, REFERENCE_METHOD, JobOutcome, jsonable
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -120,6 +121,9 @@ def _ranking_cells(ranking: pd.DataFrame, outcomes: Iterable[JobOutcome]) -> pd.
         shown.at[i, "J2_over_H2"] = format_value(row["J2_over_H2"], 5)
         shown.at[i, "seconds"] = format_value(row["seconds"], 3)
         shown.at[i, "J2_tip_mass_1.5"] = format_value(row["J2_tip_mass_1.5"], 5)
+        shown.at[i, "J2_tip_mass_worst"] = format_value(row["J2_tip_mass_worst"], 5)
+        shown.at[i, "Hinf"] = format_value(row["Hinf"], 6)
+        shown.at[i, "Hinf_over_opt"] = format_value(row["Hinf_over_opt"], 5)
         shown.at[i, "order"] = format_value(row["order"])
     return shown
 
@@ -430,6 +434,7 @@ def write_report(result: "StudyResult") -> Path:
                                                         "`not-checked`**"), ""]
     lines += ["## Ranking", "", _ranking_notes(result), "",
               ranking_markdown(result.ranking, result.outcomes, heading_level=3), ""]
+    lines += ["## H-infinity norms, gamma_opt and the tip-mass set", "", hinf_markdown(result, markdown_table), ""]
     rob = _robustness_sentences(result)
     if rob:
         lines += ["## Robustness to the tip mass", "",

@@ -18,14 +18,18 @@ import pandas as pd
 
 from .registry import PlantSpec
 
-__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "JobOutcome", "StudyResult", "certificate_dict", "jsonable"]
+__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "HINF_REFERENCE_METHOD", "JobOutcome", "StudyResult", "certificate_dict", "jsonable"]
 
 #: The columns of ``ranking.csv`` and ``ranking.md``, in order (issue 8).
-RANKING_COLUMNS = ("plant", "method", "family", "order", "J2", "J2_over_H2", "verdict", "seconds",
-                   "stable_tip_mass_min", "stable_tip_mass_max", "J2_tip_mass_1.5")
+RANKING_COLUMNS = ("plant", "method", "family", "order", "J2", "J2_over_H2", "Hinf", "Hinf_over_opt", "verdict",
+                   "seconds", "stable_tip_mass_min", "stable_tip_mass_max", "J2_tip_mass_1.5", "J2_tip_mass_worst")
 
 #: The method whose J2 is the denominator of ``J2_over_H2``.
 REFERENCE_METHOD = "h2-optimal"
+
+#: The method whose closed-loop H-infinity norm (``gamma_opt``, the recomputed norm of its controller) is the
+#: denominator of ``Hinf_over_opt``.
+HINF_REFERENCE_METHOD = "hinf-optimal"
 
 
 @dataclass
@@ -109,6 +113,8 @@ class StudyResult:
     nonlinear : pandas.DataFrame or None
         The rows of ``nonlinear.csv`` (the two-link controllers on the
         nonlinear arm), when that step ran.
+    tradeoff, tradeoff_plant : pandas.DataFrame or None, str
+        The mixed H2/H-infinity trade-off curve (``tradeoff.csv``) and its plant.
     """
 
     out: Path
@@ -123,6 +129,8 @@ class StudyResult:
     files: list[Path] = field(default_factory=list)
     nonlinear: pd.DataFrame | None = None
     nonlinear_seconds: float = 0.0
+    tradeoff: pd.DataFrame | None = None
+    tradeoff_plant: str = ""
 
 
 def jsonable(obj: Any) -> Any:

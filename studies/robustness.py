@@ -15,6 +15,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from lmispr.plants.family import DEFAULT_TIP_MASS_FACTORS
+
 from .registry import PlantSpec
 
 __all__ = ["RobustnessSettings", "closed_loop_h2", "stability_interval", "tip_mass_sweep"]
@@ -210,7 +212,9 @@ def tip_mass_sweep(spec: PlantSpec, controller: Any, Kp: Any, settings: Robustne
         ``f`` and ``J2`` (the grid and J2 there, ``inf`` where unstable),
         ``stable`` (booleans), ``stable_tip_mass_min``/``_max`` (see
         :func:`stability_interval`), ``min_at_grid_end``/``max_at_grid_end``,
-        ``J2_tip_mass_1.5``, the grid ends and ``rtol``, and
+        ``J2_tip_mass_1.5``, ``J2_tip_mass_set`` (``J2`` at the robust designs' factors
+        :data:`lmispr.plants.DEFAULT_TIP_MASS_FACTORS`, keyed by the factor as a
+        string) and ``J2_tip_mass_worst`` (their maximum), the grid ends and ``rtol``, and
         ``evaluations`` (the number of closed loops evaluated).
 
     Examples
@@ -241,6 +245,9 @@ def tip_mass_sweep(spec: PlantSpec, controller: Any, Kp: Any, settings: Robustne
         "f": grid.tolist(), "J2": [j for j, _ in points], "stable": [bool(st) for _, st in points],
         "stable_tip_mass_min": lo, "stable_tip_mass_max": hi,
         "min_at_grid_end": bool(lo_end), "max_at_grid_end": bool(hi_end),
-        "J2_tip_mass_1.5": at(1.5)[0], "f_min": settings.f_min, "f_max": settings.f_max,
+        "J2_tip_mass_1.5": at(1.5)[0],
+        "J2_tip_mass_set": {str(float(f)): at(f)[0] for f in DEFAULT_TIP_MASS_FACTORS},
+        "J2_tip_mass_worst": max(at(f)[0] for f in DEFAULT_TIP_MASS_FACTORS),
+        "f_min": settings.f_min, "f_max": settings.f_max,
         "rtol": settings.rtol, "evaluations": len(cache),
     }

@@ -4,7 +4,8 @@ It selects the registered plants and methods that exist, runs the jobs
 (:mod:`studies.jobs`) serially, in processes or on Dask
 (:mod:`studies.executors`), ranks the results (:mod:`studies.ranking`),
 simulates the two-link designs on the nonlinear arm (:mod:`studies.nonlinear`)
-and writes every output (:mod:`studies.report`, :mod:`studies.figures`).
+traces the mixed H2/H-infinity trade-off on :data:`TRADEOFF_PLANT` and writes
+every output (:mod:`studies.report`, :mod:`studies.figures`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from .registry import REGISTRY, MethodSpec, PlantSpec, Registry, Unavailable, re
 from .results import JobOutcome, StudyResult
 from .robustness import RobustnessSettings
 
-__all__ = ["NONLINEAR_PLANT", "run_study"]
+__all__ = ["NONLINEAR_PLANT", "TRADEOFF_PLANT", "run_study"]
 
 log = logging.getLogger("studies")
 
@@ -63,8 +64,30 @@ def _run_nonlinear(result: "StudyResult", *, quick: bool, n_jobs: int, figures: 
     return files + sorted((result.out / "figures").glob(f"{NONLINEAR_PLANT}_nonlinear_*.png"))
 
 
+#: The plant of the mixed H2/H-infinity trade-off curve (issue 17).
+TRADEOFF_PLANT = "beam1"
+
+
+def _run_tradeoff(result: "StudyResult", *, quick: bool, seed: int) -> list[Path]:
+    """``tradeoff.csv``: J2 against gamma of ``convex-ritz-mixed`` on :data:`TRADEOFF_PLANT`."""
+    t0 = time.perf_counter()
+    try:
+        fn = resolve_target("lmispr.design.convex_ritz:mixed_tradeoff")
+        df = fn(result.plants[TRADEOFF_PLANT], n=3 if quick else 6, quick=quick, seed=seed)
+    except Exception as exc:  # noqa: BLE001 - the trade-off step must not kill the study
+        log.error("mixed H2/H-infinity trade-off failed: %s: %s", type(exc).__name__, exc)
+        log.debug("traceback of the trade-off step:\n%s", traceback.format_exc())
+        return []
+    result.tradeoff, result.tradeoff_plant = df, TRADEOFF_PLANT
+    path = result.out / "tradeoff.csv"
+    df.to_csv(path, index=False)
+    log.info("mixed H2/H-infinity trade-off on %s: %d designs in %.1f s", TRADEOFF_PLANT, len(df),
+             time.perf_counter() - t0)
+    return [path]
+
+
 def _clean_outputs(out: Path) -> None:
-    for stale in ("nonlinear.csv",):
+    for stale in ("nonlinear.csv", "tradeoff.csv"):
         (out / stale).unlink(missing_ok=True)
     for sub, pattern in (("plants", "*.json"), ("controllers", "*.json"), ("figures", "*.png")):
         d = out / sub
@@ -227,6 +250,8 @@ def _run_study(reg: Registry, plant_specs: list[PlantSpec], method_specs: list[M
     result = StudyResult(out=out, ranking=ranking, outcomes=outcomes, plants=built, plant_specs=specs,
                          unavailable=unavailable, settings=settings, jobs_seconds=jobs_seconds)
     files = report.write_data(result)
+    if TRADEOFF_PLANT in specs and any(m.name == "convex-ritz-mixed" for m in usable_methods):
+        files += _run_tradeoff(result, quick=bool(quick), seed=int(seed))
     if figures:
         from . import figures as figs
 

@@ -88,6 +88,8 @@ class _Runner:
         self.step: ModelStep | None = None
         self.lay: Layout | None = None
         self.t0 = time.perf_counter()
+        self.t_runs: float | None = None       # the time limit counts from the first SCP run
+        self.runs = 0
 
     def layout_for(self, s: _Start) -> Layout:
         m = self.plant.m
@@ -109,10 +111,15 @@ class _Runner:
         prob = make_problem(lay)
         if not math.isfinite(prob.value(x)):
             return None
-        left = self.time_limit - (time.perf_counter() - self.t0)
-        if left <= 0:
+        if self.t_runs is None:
+            self.t_runs = time.perf_counter()
+        left = self.time_limit - (time.perf_counter() - self.t_runs)
+        if left <= 0 and self.runs:
             return None
-        r = run_minimax(prob, self.step, x, self.step.last_P, max_iter=self.max_iter, max_seconds=left)
+        self.runs += 1
+        # the first run always gets at least a quarter of the budget
+        r = run_minimax(prob, self.step, x, self.step.last_P, max_iter=self.max_iter,
+                        max_seconds=max(left, 0.25 * self.time_limit))
         return r, prob.lay
 
     def result(self, method: str, r: MinimaxRun, lay: Layout, starts: list[dict[str, Any]],
@@ -239,7 +246,8 @@ def design_convex_ritz_hinf(plant: GeneralizedPlant, *, N: int | None = None, qu
         ``a`` (fix the pole), ``start`` (a Ritz DesignResult or ``{a, h | H, Kp}``),
         ``n_random`` (default 2), ``sigma`` (their relative size, 0.2),
         ``max_iter`` (40 per start), ``n_slots`` (frequency slots, 12),
-        ``time_limit`` (50 s for all starts), ``margin``, ``solver``,
+        ``time_limit`` (50 s, 20 s when ``quick``, for the SCP runs of all
+        starts; the first always gets a quarter of it), ``margin``, ``solver``,
         ``fallback``, ``certify``.
 
     Returns

@@ -12,8 +12,9 @@ with the exact gradient of each ``sigma_max`` from its top singular pair
 parameterization's Jacobian. ``W`` starts with the peak and the local maxima of
 ``sigma_max`` at the start and grows: after each SLSQP solve the true norm is
 recomputed with :func:`lmispr.hinf.hinf_norm`, its peak and the local maxima
-join ``W``, and the solve is repeated from the best point until the model's
-``t`` matches the true norm. Unstable trial points get the smooth penalty of
+join ``W``, and the solve is repeated from the best point, inside a box trust
+region that doubles after an improvement and shrinks fourfold otherwise, until
+the model's ``t`` matches the true norm. Unstable trial points get the smooth penalty of
 :mod:`lmispr.design.sqp.driver`. Each design starts from the corresponding H2
 design (``paper-third-order``, ``paper-ritz``, ``paper-state-space``), whose
 loop is stable and whose controller is SPR, and keeps the best certified
@@ -31,7 +32,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ...h2 import closed_loop
-from ...hinf import FrequencySet, hinf_norm, loop_response
+from ...hinf import FrequencySet, hinf_norm, is_hurwitz_loop, loop_response
 from ...parameterizations import (
     Parameterization,
     RitzParameterization,
@@ -81,10 +82,10 @@ class _Sigmas:
     def _stable_point(self, x: np.ndarray) -> Any:
         try:
             pt = self.par.controller(x)
-            lam = np.linalg.eigvals(closed_loop(self.plant, pt.controller, pt.Kp).Azw)
+            ok = is_hurwitz_loop(closed_loop(self.plant, pt.controller, pt.Kp).Azw)
         except (StateSpaceError, np.linalg.LinAlgError, ValueError, FloatingPointError):
             return None
-        return pt if float(np.max(lam.real)) < -1e-12 * max(1.0, float(np.max(np.abs(lam)))) else None
+        return pt if ok else None
 
     def evaluate(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         y = np.asarray(y, dtype=float)
@@ -126,7 +127,7 @@ def optimize_hinf(plant: GeneralizedPlant, par: Parameterization, x0: Any, *,
                   bounds: Sequence[tuple[float | None, float | None]] | None = None,
                   linear_constraints: tuple[np.ndarray, np.ndarray] | None = None,
                   constraints: Sequence[tuple[Callable, Callable]] = (), n_slots: int = 16,
-                  max_outer: int = 8, maxiter: int = 200, tol: float = 1e-4,
+                  max_outer: int = 16, maxiter: int = 200, tol: float = 1e-4,
                   max_seconds: float = math.inf) -> HinfRun:
     """Minimise ``||T_zw||_inf`` over ``par`` from the stable start ``x0`` by SLSQP with frequency exchange.
 
@@ -165,33 +166,38 @@ def optimize_hinf(plant: GeneralizedPlant, par: Parameterization, x0: Any, *,
                      "jac": lambda z, cj=cj: np.hstack([np.atleast_2d(cj(D * z[:-1])) * D[None, :], [[0.0]]])})
     cons.append({"type": "ineq", "fun": lambda z: z[-1] - sig.evaluate(z[:-1])[0],
                  "jac": lambda z: np.hstack([-sig.evaluate(z[:-1])[1], np.ones((sig.w.size, 1))])})
-    zbox = [(None if lo is None else lo / d, None if hi is None else hi / d) for (lo, hi), d in zip(box, D)]
-    zbox.append((0.0, None))
+    zlo = np.array([-np.inf if lo is None else lo / d for (lo, _), d in zip(box, D)])
+    zhi = np.array([np.inf if hi is None else hi / d for (_, hi), d in zip(box, D)])
     best_x, best_h, message, outer = x0.copy(), h0, "maximum number of exchange rounds", 0
-    y = x0 / D
+    y, delta = x0 / D, 0.5
     for outer in range(1, max_outer + 1):
         if time.perf_counter() - t0 > max_seconds:
             message = "time limit"
             break
         sig.set_frequencies(w)
         z0 = np.append(y, float(np.max(sig.evaluate(y)[0])))
+        # a box trust region around the best point: the sampled frequencies are a model of the norm
+        zbox = [(max(lo, yi - delta), min(hi, yi + delta)) for lo, hi, yi in zip(zlo, zhi, y)] + [(0.0, None)]
         with np.errstate(all="ignore"):
             res = minimize(lambda z: z[-1], z0, jac=lambda z: np.eye(z.size)[-1], method="SLSQP", bounds=zbox,
                            constraints=cons, options={"ftol": 1e-9, "maxiter": maxiter})
         yn = np.asarray(res.x[:-1], dtype=float)
         feasible = all(np.all(np.asarray(c["fun"](res.x)) >= -1e-8) for c in cons[:-1])
         hn, w_new = _local_peaks(plant, par, D * yn, freqs) if feasible else (math.inf, np.zeros(0))
-        grew = bool(w_new.size) and not np.all(np.isin(np.round(w_new, 9), np.round(w, 9)))
         if hn < best_h:
             improved = (best_h - hn) / best_h
             best_x, best_h, y = D * yn, hn, yn
+            delta = min(2.0 * delta, 4.0)
             if improved < tol and abs(hn / h0 - res.x[-1]) < tol:
                 message = "converged: the model's level matches the recomputed norm"
                 break
-        elif not grew:
-            message = "no improvement and no new active frequency"
-            break
-        w = np.unique(np.concatenate([w, w_new])) if grew else w
+        else:
+            delta *= 0.25
+            if delta < 1e-6:
+                message = "trust region collapsed"
+                break
+        if w_new.size:
+            w = np.unique(np.concatenate([w, w_new]))
         if w.size > 4 * n_slots:         # keep the largest: the exchange set stays bounded
             _, w = _local_peaks(plant, par, best_x, freqs)
     return HinfRun(best_x, best_h, h0, sorted(freqs.seen), outer, sig.nfev, message)
@@ -230,7 +236,7 @@ def design_third_order_hinf(plant: GeneralizedPlant, *, quick: bool = False, see
     h2 = design_third_order(plant, quick=quick, seed=seed, certify=False, kp_max=kp_max)
     par = ThirdOrderParameterization(m=plant.m, has_kp=plant.Cp is not None)
     return _from_h2("paper-third-order-hinf", plant, h2, par, t0, certify, bounds=design_bounds(par, plant, kp_max),
-                    max_outer=3 if quick else 8, max_seconds=max_seconds)
+                    max_outer=5 if quick else 16, max_seconds=max_seconds)
 
 
 def design_ritz_hinf(plant: GeneralizedPlant, *, n_max: int = 5, quick: bool = False, seed: int = 0,
@@ -264,7 +270,7 @@ def design_ritz_hinf(plant: GeneralizedPlant, *, n_max: int = 5, quick: bool = F
     exact = exact_spr_constraint(par, scale, spr_margin)
     return _from_h2("paper-ritz-hinf", plant, h2, par, t0, certify, bounds=design_bounds(par, plant, kp_max),
                     linear_constraints=(G, np.full(G.shape[0], spr_margin)), constraints=[exact],
-                    max_outer=3 if quick else 8, max_seconds=max_seconds)
+                    max_outer=5 if quick else 16, max_seconds=max_seconds)
 
 
 def design_state_space_hinf(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, certify: bool = True,
@@ -286,6 +292,6 @@ def design_state_space_hinf(plant: GeneralizedPlant, *, quick: bool = False, see
     par = StateSpaceParameterization(plant)
     try:
         return _from_h2("paper-state-space-hinf", plant, h2, par, t0, certify, bounds=kp_bounds(par, kp_max),
-                        max_outer=3 if quick else 8, max_seconds=max_seconds)
+                        max_outer=5 if quick else 16, max_seconds=max_seconds)
     except StateSpaceError as exc:
         raise NotApplicable(f"paper-state-space-hinf: {exc}") from exc
