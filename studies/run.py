@@ -73,7 +73,7 @@ def _run_tradeoff(result: "StudyResult", *, quick: bool, seed: int) -> list[Path
     t0 = time.perf_counter()
     try:
         fn = resolve_target("lmispr.design.convex_ritz:mixed_tradeoff")
-        df = fn(result.plants[TRADEOFF_PLANT], n=3 if quick else 6, quick=quick, seed=seed)
+        df = fn(result.plants[TRADEOFF_PLANT], n=2 if quick else 5, quick=quick, seed=seed, time_limit=None if quick else 15.0)
     except Exception as exc:  # noqa: BLE001 - the trade-off step must not kill the study
         log.error("mixed H2/H-infinity trade-off failed: %s: %s", type(exc).__name__, exc)
         log.debug("traceback of the trade-off step:\n%s", traceback.format_exc())

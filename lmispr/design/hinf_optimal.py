@@ -352,7 +352,7 @@ def hinf_central_controller(plant: GeneralizedPlant, Kp: Any = None, *, rtol: fl
 
 
 def gamma_opt(plant: GeneralizedPlant, Kp: Any = None, *, rtol: float = 1e-3,
-              solver: str | tuple[str, ...] | None = None, n_kp: int = 9) -> GammaOpt:
+              solver: str | tuple[str, ...] | None = None, n_kp: int = 7, n_golden: int = 6) -> GammaOpt:
     """The unconstrained H-infinity optimum of ``plant`` with a verified bracket ``[lower, upper]``.
 
     Parameters
@@ -368,8 +368,9 @@ def gamma_opt(plant: GeneralizedPlant, Kp: Any = None, *, rtol: float = 1e-3,
         infeasible) counts. Default: Clarabel, then CVXOPT where installed
         (Clarabel stops with a numerical error on the undamped arms; SCS, which
         can be added, takes minutes there and ends inaccurate).
-    n_kp : int
-        Grid points of the ``Kp`` search (plants with ``Cp``, no ``Kp`` given).
+    n_kp, n_golden : int
+        Grid points and golden-section steps of the ``Kp`` search (plants with
+        ``Cp``, no ``Kp`` given; ``Kp = k Kp_h2``, ``k`` in ``[0.1, 10]``).
 
     Returns
     -------
@@ -391,7 +392,7 @@ def gamma_opt(plant: GeneralizedPlant, Kp: Any = None, *, rtol: float = 1e-3,
     if K is not None and plant.Cp is None:
         raise ValueError(f"Kp was given but plant {plant.name!r} has no position output Cp")
     if plant.Cp is not None and K is None:
-        up, ctrl, r, _, K = _kp_search(plant, rtol, n_kp)
+        up, ctrl, r, _, K = _kp_search(plant, rtol, n_kp, n_golden)
         d_lo = _Data.of(plant, extra_measurement=np.asarray(plant.Cp))
         measurement = "y and Cp x"
     else:
@@ -417,7 +418,7 @@ def _solver_chain(solver: str | tuple[str, ...] | None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(check_solver(solver)))
 
 
-def _kp_search(plant: GeneralizedPlant, rtol: float, n_kp: int):
+def _kp_search(plant: GeneralizedPlant, rtol: float, n_kp: int, n_golden: int):
     """The best fixed-``Kp`` optimum over ``Kp = k Kp_h2``, ``k`` on a log grid, refined by golden section."""
     K0 = np.asarray(design_h2_optimal(plant, certify=False).Kp)
     seen: dict[float, tuple] = {}
@@ -437,7 +438,7 @@ def _kp_search(plant: GeneralizedPlant, rtol: float, n_kp: int):
     i = int(np.argmin(vals))
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
     r_ = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(10):
+    for _ in range(int(n_golden)):
         x1, x2 = hi - r_ * (hi - lo), lo + r_ * (hi - lo)
         if f(x1) <= f(x2):
             hi = x2
@@ -451,8 +452,8 @@ def design_hinf_optimal(plant: GeneralizedPlant, *, quick: bool = False, seed: i
     """Method ``hinf-optimal``: the controller of :func:`gamma_opt` (the H-infinity reference, not SPR).
 
     ``info`` holds ``gamma_lower``, ``gamma_upper`` (the recomputed norm of the
-    returned controller), ``gamma_sdp`` and ``hinf``. ``quick`` uses a 5-point
-    ``Kp`` grid; ``seed`` is unused (the method is deterministic). Options are
+    returned controller), ``gamma_sdp`` and ``hinf``. ``quick`` uses a 3-point
+    ``Kp`` grid and 3 golden-section steps; ``seed`` is unused (the method is deterministic). Options are
     passed to :func:`gamma_opt`.
 
     Examples
@@ -466,7 +467,8 @@ def design_hinf_optimal(plant: GeneralizedPlant, *, quick: bool = False, seed: i
     t0 = time.perf_counter()
     opts = dict(options)
     if quick:
-        opts.setdefault("n_kp", 5)
+        opts.setdefault("n_kp", 3)
+        opts.setdefault("n_golden", 3)
     g = gamma_opt(plant, **opts)
     return make_result("hinf-optimal", plant, g.controller, g.Kp, family="baseline", started=t0,
                        info=g.to_dict(), certify=certify,

@@ -83,8 +83,8 @@ class _Runner:
         self.loga = (math.log(min(lo, 0.5 * min(PAPER_POLES))), math.log(max(hi, 2.0 * max(PAPER_POLES))))
         self.n_freq = int(opt["n_slots"]) if n_freq is None else n_freq
         self.n_lin = n_lin
-        self.max_iter = int(opt["max_iter"] or (15 if quick else 40))
-        self.time_limit = float(opt["time_limit"] or (20.0 if quick else 50.0))
+        self.max_iter = int(opt["max_iter"] or (10 if quick else 40))
+        self.time_limit = float(opt["time_limit"] or (8.0 if quick else 30.0))
         self.step: ModelStep | None = None
         self.lay: Layout | None = None
         self.t0 = time.perf_counter()
@@ -182,6 +182,8 @@ def _starts(plant: GeneralizedPlant, runner: _Runner, references: Sequence[tuple
             score: Callable[[_Start], float]) -> list[_Start]:
     """The approximation starts of the references, the given start, and seeded perturbations of the best."""
     starts = [] if runner.opt["start"] is None else [_given_start(plant, runner.opt["start"])]
+    if runner.quick:        # quick: the given start alone, else the first reference
+        references = [] if starts else list(references)[:1]
     for ref, label in references:
         s = _approx_start(plant, runner, ref, label)
         if s is not None:
@@ -193,7 +195,7 @@ def _starts(plant: GeneralizedPlant, runner: _Runner, references: Sequence[tuple
     if not starts:
         raise NotApplicable(f"no SPR Ritz start could be built on {plant.name!r}")
     n_random = runner.opt["n_random"]
-    n_random = (0 if runner.quick else 2) if n_random is None else int(n_random)
+    n_random = (0 if runner.quick else 1) if n_random is None else int(n_random)
     best = min(starts, key=score)
     return starts + _perturbed(best, np.random.default_rng(seed), n_random, float(runner.opt["sigma"]))
 
@@ -239,14 +241,14 @@ def design_convex_ritz_hinf(plant: GeneralizedPlant, *, N: int | None = None, qu
     N : int, optional
         Ritz terms (default 8; 4 when ``quick``).
     quick : bool
-        No random starts, 15 iterations, a 20 s budget.
+        No random starts, 10 iterations, an 8 s budget.
     seed : int
         Seeds the perturbed starts.
     **options
         ``a`` (fix the pole), ``start`` (a Ritz DesignResult or ``{a, h | H, Kp}``),
-        ``n_random`` (default 2), ``sigma`` (their relative size, 0.2),
+        ``n_random`` (default 1), ``sigma`` (its relative size, 0.2),
         ``max_iter`` (40 per start), ``n_slots`` (frequency slots, 12),
-        ``time_limit`` (50 s, 20 s when ``quick``, for the SCP runs of all
+        ``time_limit`` (30 s, 8 s when ``quick``, for the SCP runs of all
         starts; the first always gets a quarter of it), ``margin``, ``solver``,
         ``fallback``, ``certify``.
 
@@ -315,7 +317,9 @@ def design_convex_ritz_mixed(plant: GeneralizedPlant, *, gamma: float | None = N
     N = check_order(4 if quick else 8) if N is None else check_order(N)
     extra: dict[str, Any] = {}
     if gamma is None or opt["start"] is None:
-        hopt = dict(opt, certify=False)
+        # the H-infinity design is only a start here: no random starts and half the time
+        budget = 0.5 * float(opt["time_limit"] or (8.0 if quick else 30.0))
+        hopt = dict(opt, certify=False, n_random=0, time_limit=budget)
         hd = design_convex_ritz_hinf(plant, N=N, quick=quick, seed=seed, **hopt)
         extra["hinf_start"] = {"Hinf": hd.info["Hinf"], "J2": hd.J2, "seconds": hd.seconds}
         if gamma is None:
@@ -324,7 +328,7 @@ def design_convex_ritz_mixed(plant: GeneralizedPlant, *, gamma: float | None = N
             opt = dict(opt, start=hd)
     gamma = check_positive(gamma, "gamma")
     runner = _Runner(plant, N, opt, quick)
-    runner.max_iter = int(opt["max_iter"] or (15 if quick else 30))
+    runner.max_iter = int(opt["max_iter"] or (8 if quick else 30))
 
     def score(s: _Start) -> float:
         ctrl = ritz_controller(s.a, s.Cc)
@@ -374,7 +378,7 @@ def mixed_tradeoff(plant: GeneralizedPlant, gammas: Sequence[float] | None = Non
     prev = hd
     for g in sorted(float(x) for x in gammas):
         r = design_convex_ritz_mixed(plant, gamma=g, N=hd.info["N"], quick=quick, seed=seed,
-                                     **dict(opt, start=prev))
+                                     **dict(opt, start=prev, n_random=opt.get("n_random", 0)))
         rows.append({"gamma": g, "J2": r.J2, "Hinf": r.info["Hinf"], "verdict": r.verdict, "seconds": r.seconds})
         prev = r
     return pd.DataFrame(rows)

@@ -203,6 +203,11 @@ def optimize_hinf(plant: GeneralizedPlant, par: Parameterization, x0: Any, *,
     return HinfRun(best_x, best_h, h0, sorted(freqs.seen), outer, sig.nfev, message)
 
 
+def _budget(quick: bool, max_seconds: float | None) -> float:
+    """The exchange rounds' time budget: 60 s (15 s when ``quick``) unless given."""
+    return (15.0 if quick else 60.0) if max_seconds is None else float(max_seconds)
+
+
 def _from_h2(method: str, plant: GeneralizedPlant, h2: DesignResult, par: Parameterization, t0: float,
              certify: bool, **kw: Any) -> DesignResult:
     x0 = np.asarray(h2.info["x"], dtype=float)
@@ -218,7 +223,7 @@ def _from_h2(method: str, plant: GeneralizedPlant, h2: DesignResult, par: Parame
 
 
 def design_third_order_hinf(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, certify: bool = True,
-                            kp_max: float | None = None, max_seconds: float = 240.0) -> DesignResult:
+                            kp_max: float | None = None, max_seconds: float | None = None) -> DesignResult:
     """Method ``paper-third-order-hinf``: the third-order SPR controller minimising ``||T_zw||_inf``.
 
     Starts from :func:`design_third_order` (SPR for every design vector: only
@@ -236,13 +241,13 @@ def design_third_order_hinf(plant: GeneralizedPlant, *, quick: bool = False, see
     h2 = design_third_order(plant, quick=quick, seed=seed, certify=False, kp_max=kp_max)
     par = ThirdOrderParameterization(m=plant.m, has_kp=plant.Cp is not None)
     return _from_h2("paper-third-order-hinf", plant, h2, par, t0, certify, bounds=design_bounds(par, plant, kp_max),
-                    max_outer=5 if quick else 16, max_seconds=max_seconds)
+                    max_outer=5 if quick else 16, max_seconds=_budget(quick, max_seconds))
 
 
 def design_ritz_hinf(plant: GeneralizedPlant, *, n_max: int = 5, quick: bool = False, seed: int = 0,
                      certify: bool = True, spr_margin: float = 1e-5, points_per_decade: int = 20,
                      band: tuple[float, float] = (1e-4, 1e4), kp_max: float | None = None,
-                     max_seconds: float = 240.0) -> DesignResult:
+                     max_seconds: float | None = None) -> DesignResult:
     """Method ``paper-ritz-hinf``: the paper's Ritz SPR controller minimising ``||T_zw||_inf``.
 
     Starts from :func:`design_ritz` at ``n_max`` and keeps its SPR
@@ -270,11 +275,11 @@ def design_ritz_hinf(plant: GeneralizedPlant, *, n_max: int = 5, quick: bool = F
     exact = exact_spr_constraint(par, scale, spr_margin)
     return _from_h2("paper-ritz-hinf", plant, h2, par, t0, certify, bounds=design_bounds(par, plant, kp_max),
                     linear_constraints=(G, np.full(G.shape[0], spr_margin)), constraints=[exact],
-                    max_outer=5 if quick else 16, max_seconds=max_seconds)
+                    max_outer=5 if quick else 16, max_seconds=_budget(quick, max_seconds))
 
 
 def design_state_space_hinf(plant: GeneralizedPlant, *, quick: bool = False, seed: int = 0, certify: bool = True,
-                            kp_max: float | None = None, max_seconds: float = 240.0) -> DesignResult:
+                            kp_max: float | None = None, max_seconds: float | None = None) -> DesignResult:
     """Method ``paper-state-space-hinf``: the full-order KYP-constructed SPR controller minimising ``||T_zw||_inf``.
 
     Starts from :func:`design_state_space` (SPR for every design vector).
@@ -292,6 +297,6 @@ def design_state_space_hinf(plant: GeneralizedPlant, *, quick: bool = False, see
     par = StateSpaceParameterization(plant)
     try:
         return _from_h2("paper-state-space-hinf", plant, h2, par, t0, certify, bounds=kp_bounds(par, kp_max),
-                        max_outer=5 if quick else 16, max_seconds=max_seconds)
+                        max_outer=5 if quick else 16, max_seconds=_budget(quick, max_seconds))
     except StateSpaceError as exc:
         raise NotApplicable(f"paper-state-space-hinf: {exc}") from exc
