@@ -435,11 +435,16 @@ def plot_j2_hinf(ax: "Axes", points: Mapping[str, tuple[float, float]], *, j2_op
     for k, (h, j) in points.items():
         if math.isfinite(h) and math.isfinite(j):
             ax.plot([h], [j], "o", ms=5, label=k)
+    _optima(ax, j2_opt, gamma_opt, "closed-loop ||T||_inf", title)
+
+
+def _optima(ax: "Axes", j2_opt: float | None, gamma_opt: float | None, xlabel: str, title: str | None) -> None:
+    """The H2 optimum and ``gamma_opt`` as a horizontal and a vertical line, the labels and the grid."""
     if gamma_opt is not None and math.isfinite(gamma_opt):
         ax.axvline(gamma_opt, color="k", ls=":", lw=0.9, label="gamma_opt (H-infinity optimum)")
     if j2_opt is not None and math.isfinite(j2_opt):
         ax.axhline(j2_opt, color="k", ls="--", lw=0.9, label="H2 optimum")
-    ax.set_xlabel("closed-loop ||T||_inf")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("J2")
     ax.grid(True, alpha=0.3)
     if title:
@@ -461,13 +466,5 @@ def plot_tradeoff(ax: "Axes", gamma: Sequence[float], J2: Sequence[float], Hinf:
     """
     ax.plot(Hinf, J2, "o-", label="SPR mixed designs (at their achieved ||T||_inf)")
     ax.plot(gamma, J2, "x", color="C1", label="the bound gamma")
-    if gamma_opt is not None and math.isfinite(gamma_opt):
-        ax.axvline(gamma_opt, color="k", ls=":", lw=0.9, label="gamma_opt")
-    if j2_opt is not None and math.isfinite(j2_opt):
-        ax.axhline(j2_opt, color="k", ls="--", lw=0.9, label="H2 optimum")
-    ax.set_xlabel("||T||_inf")
-    ax.set_ylabel("J2")
-    ax.grid(True, alpha=0.3)
+    _optima(ax, j2_opt, gamma_opt, "||T||_inf", title)
     ax.legend(fontsize=7)
-    if title:
-        ax.set_title(title, fontsize=10)
