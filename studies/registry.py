@@ -437,18 +437,20 @@ def default_registry() -> Registry:
       description="fixed-pole Ritz design by sequential convex programming")
     m("hinf-optimal", "lmispr.design.hinf_optimal:design_hinf_optimal", family="baseline",
       description="unconstrained H-infinity optimum gamma_opt (bounded-real-lemma LMIs; the Hinf reference row)")
-    m("convex-ritz-hinf", "lmispr.design.convex_ritz:design_convex_ritz_hinf", family="convex",
+    # the H-infinity, mixed and robust designs run on time budgets: the study gives them 20 s of SCP (the
+    # library default is 30 s) and the paper routes 30 s of exchange rounds (default 60 s)
+    m("convex-ritz-hinf", "lmispr.design.convex_ritz:design_convex_ritz_hinf", family="convex", time_limit=20.0,
       description="SPR Ritz design minimising ||T||_inf by SCP with active peak frequencies, exact SPR by KYP")
-    m("convex-ritz-mixed", "lmispr.design.convex_ritz:design_convex_ritz_mixed", family="convex",
+    m("convex-ritz-mixed", "lmispr.design.convex_ritz:design_convex_ritz_mixed", family="convex", time_limit=20.0,
       description="SPR Ritz design minimising J2 subject to ||T||_inf <= 1.1 x the convex-ritz-hinf norm")
-    m("convex-ritz-robust", "lmispr.design.convex_ritz:design_convex_ritz_robust", family="convex",
+    m("convex-ritz-robust", "lmispr.design.convex_ritz:design_convex_ritz_robust", family="convex", time_limit=20.0,
       plants=("single-link", "two-link"),
       description="SPR Ritz design minimising the worst J2 over the tip-mass factors 0.5, 1, 1.5, 2")
-    m("paper-third-order-hinf", "lmispr.design.sqp:design_third_order_hinf", family="paper",
+    m("paper-third-order-hinf", "lmispr.design.sqp:design_third_order_hinf", family="paper", max_seconds=30.0,
       description="third-order SPR controller minimising ||T||_inf (SLSQP with frequency exchange)")
-    m("paper-ritz-hinf", "lmispr.design.sqp:design_ritz_hinf", family="paper",
+    m("paper-ritz-hinf", "lmispr.design.sqp:design_ritz_hinf", family="paper", max_seconds=30.0,
       description="paper Ritz SPR controller (n = 5) minimising ||T||_inf (SLSQP with frequency exchange)")
-    m("paper-state-space-hinf", "lmispr.design.sqp:design_state_space_hinf", family="paper",
+    m("paper-state-space-hinf", "lmispr.design.sqp:design_state_space_hinf", family="paper", max_seconds=30.0,
       description="full-order KYP-constructed SPR controller minimising ||T||_inf (SLSQP with frequency exchange)")
     m("dissipative-lqg", "baselines.dissipative_lqg:design_dissipative_lqg", family="baseline",
       description="dissipative LQG (Lozano-Leal and Joshi)")

@@ -84,7 +84,8 @@ class _Runner:
         self.n_freq = int(opt["n_slots"]) if n_freq is None else n_freq
         self.n_lin = n_lin
         self.max_iter = int(opt["max_iter"] or (10 if quick else 40))
-        self.time_limit = float(opt["time_limit"] or (8.0 if quick else 30.0))
+        # quick never exceeds its own budget, whatever the option says
+        self.time_limit = min(float(opt["time_limit"] or 30.0), 8.0) if quick else float(opt["time_limit"] or 30.0)
         self.step: ModelStep | None = None
         self.lay: Layout | None = None
         self.t0 = time.perf_counter()
@@ -248,7 +249,7 @@ def design_convex_ritz_hinf(plant: GeneralizedPlant, *, N: int | None = None, qu
         ``a`` (fix the pole), ``start`` (a Ritz DesignResult or ``{a, h | H, Kp}``),
         ``n_random`` (default 1), ``sigma`` (its relative size, 0.2),
         ``max_iter`` (40 per start), ``n_slots`` (frequency slots, 12),
-        ``time_limit`` (30 s, 8 s when ``quick``, for the SCP runs of all
+        ``time_limit`` (30 s; at most 8 s when ``quick``, for the SCP runs of all
         starts; the first always gets a quarter of it), ``margin``, ``solver``,
         ``fallback``, ``certify``.
 
