@@ -88,8 +88,12 @@ def _gamma_sentence(g: dict[str, Any] | None) -> str:
         return "No `hinf-optimal` row in this run: `Hinf_over_opt` is empty."
     lo, up = g.get("gamma_lower"), g.get("gamma_upper")
     meas = g.get("measurement", "y")
-    s = (f"`gamma_opt` in [{lo if lo else 0:.6g}, {up:.6g}]: the lower bound is a level at which the full-order "
-         f"bounded-real-lemma LMIs are infeasible ({g.get('lower_status', '')}), the upper bound the recomputed "
+    if lo:
+        low = (f"the lower bound is a level at which the full-order bounded-real-lemma LMIs are infeasible "
+               f"({g.get('lower_status', '')})")
+    else:
+        low = f"no certified lower bound ({g.get('lower_status', '')})"
+    s = (f"`gamma_opt` in [{lo if lo else 0:.6g}, {up:.6g}]: {low}; the upper bound is the recomputed "
          f"norm of the `hinf-optimal` controller, the denominator of `Hinf_over_opt`.")
     if meas != "y":
         s += (" On this plant the lower bound lets the controller measure `Cp x` as well, so it holds for every "
