@@ -17,14 +17,18 @@ import pandas as pd
 
 from .registry import PlantSpec
 
-__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "JobOutcome", "StudyResult"]
+__all__ = ["RANKING_COLUMNS", "REFERENCE_METHOD", "HINF_REFERENCE_METHOD", "JobOutcome", "StudyResult"]
 
 #: The columns of ``ranking.csv`` and ``ranking.md``, in order (issue 8).
-RANKING_COLUMNS = ("plant", "method", "family", "order", "J2", "J2_over_H2", "verdict", "seconds",
-                   "stable_tip_mass_min", "stable_tip_mass_max", "J2_tip_mass_1.5")
+RANKING_COLUMNS = ("plant", "method", "family", "order", "J2", "J2_over_H2", "Hinf", "Hinf_over_opt", "verdict",
+                   "seconds", "stable_tip_mass_min", "stable_tip_mass_max", "J2_tip_mass_1.5", "J2_tip_mass_worst")
 
 #: The method whose J2 is the denominator of ``J2_over_H2``.
 REFERENCE_METHOD = "h2-optimal"
+
+#: The method whose closed-loop H-infinity norm (``gamma_opt``, the recomputed norm of its controller) is the
+#: denominator of ``Hinf_over_opt``.
+HINF_REFERENCE_METHOD = "hinf-optimal"
 
 
 @dataclass
@@ -115,6 +119,8 @@ class StudyResult:
     sections : dict
         Markdown sections that later steps add to ``report.md`` (for example
         ``"digital"`` from :mod:`studies.digital`), in insertion order.
+    tradeoff, tradeoff_plant : pandas.DataFrame or None, str
+        The mixed H2/H-infinity trade-off curve (``tradeoff.csv``) and its plant.
     """
 
     out: Path
@@ -130,3 +136,5 @@ class StudyResult:
     nonlinear: pd.DataFrame | None = None
     nonlinear_seconds: float = 0.0
     sections: dict[str, str] = field(default_factory=dict)
+    tradeoff: pd.DataFrame | None = None
+    tradeoff_plant: str = ""
