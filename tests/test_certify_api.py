@@ -241,7 +241,7 @@ def test_inaccurate_status_is_inconclusive_even_with_a_good_P(monkeypatch, statu
         res = real(*args, **kwargs)
         return dataclasses.replace(res, status=status)
 
-    monkeypatch.setattr("lmispr.certify.api.solve_kyp_lmi", fake)
+    monkeypatch.setattr("lmispr.certify.routes.solve_kyp_lmi", fake)
     c = certify_spr(spr_siso(), method="lmi")
     assert c.verdict is Verdict.INCONCLUSIVE
     assert c.solver["status"] == status and c.P is None
@@ -267,7 +267,7 @@ def test_timeout_is_inconclusive(monkeypatch):
         res = real(*args, **kwargs)
         return dataclasses.replace(res, status="user_limit", P=None)
 
-    monkeypatch.setattr("lmispr.certify.api.solve_kyp_lmi", slow)
+    monkeypatch.setattr("lmispr.certify.routes.solve_kyp_lmi", slow)
     assert certify_spr(spr_siso(), method="lmi", time_limit=1e-9).verdict is Verdict.INCONCLUSIVE
 
 

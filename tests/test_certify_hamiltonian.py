@@ -12,7 +12,8 @@ from lmispr.certify.conditions import necessary_conditions
 from lmispr.certify.exact import hamiltonian_matrix, pr_test, spr_test
 from lmispr.certify.frequency import FrequencyEvaluator
 from lmispr.certify.reduction import feedthrough_split, kyp_matrix, spr_reduction
-from lmispr.certify.riccati import pr_riccati, spr_riccati
+from lmispr.certify.passive import pr_riccati
+from lmispr.certify.riccati import spr_riccati
 from lmispr.certify.sweep import sweep_grid, sweep_test
 
 from test_certify_corpus import numpy_kyp_check, resonance_violation, spr_by_construction, third_order_tf
@@ -140,6 +141,11 @@ def test_pr_riccati_with_feedthrough():
     assert res.holds is True and P is not None and "regularised" in res.evidence["riccati"]
     assert check_kyp_certificate(*sys, P, strict=False, null_dim=0).ok
     assert numpy_kyp_check(*sys, P, strict=False)
-    # with D = 0 on the boundary the LMI is needed
-    res, P = pr_riccati(third_order_tf(2.0, 3.0, 1.5, 0.0, 0.5, 2.0))
-    assert res.holds is True and P is None
+    # with D = 0 on the boundary: the exact reduction to a definite feedthrough, then the regularised
+    # Riccati equation of the reduced system (it used to need the LMI)
+    tf = third_order_tf(2.0, 3.0, 1.5, 0.0, 0.5, 2.0)
+    res, P = pr_riccati(tf)
+    assert res.holds is True and P is not None and "reduced" in res.evidence["riccati"]
+    d = res._analysis.given
+    assert check_kyp_certificate(d.A, d.B, d.C, d.D, P, strict=False).ok
+    assert numpy_kyp_check(d.A, d.B, d.C, d.D, P, strict=False)

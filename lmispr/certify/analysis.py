@@ -17,6 +17,7 @@ from ..systems import StateSpaceData, as_real_number, as_statespace_data
 from .frequency import FrequencyEvaluator
 from .realization import RealizationScaling, scale_realization
 from .reduction import SPRReduction
+from .working import WorkingRealization, working_realization
 
 __all__ = [
     "AxisTest",
@@ -31,14 +32,6 @@ _EPS = float(np.finfo(float).eps)
 # rho is normalised by max(||G(jw)||, _RHO_FLOOR * magnitude of the summed terms), so that the
 # rounding error of a G(jw) that cancels to (nearly) zero gives |rho| well below any tolerance.
 _RHO_FLOOR = 1e-6
-
-
-# A strict test refutes on rho <= tol only where G's own Hermitian part is not resolvably positive
-# definite in double precision (its rho at most _RHO_RESOLVED). Between that and tol -- a positive
-# definite G(jw) + G(jw)^H whose margin is below the tolerance, as for a lightly damped MIMO
-# structure whose resonant direction dwarfs the others -- the test is undecided, and certification
-# falls back to a certificate that must pass its own check.
-_RHO_RESOLVED = 1e3 * _EPS
 
 
 #: Default tolerances of the exact test (all relative; see :func:`spr_test`).
@@ -81,8 +74,9 @@ class AxisTest:
 
 @dataclass
 class _Analysis:
-    data: StateSpaceData            # as passed in
-    scaled: StateSpaceData
+    given: StateSpaceData           # as passed in
+    work: WorkingRealization        # the realization the tests run on (see lmispr.certify.working)
+    scaled: StateSpaceData          # the working realization, normalised by powers of two
     scaling: RealizationScaling
     ev: FrequencyEvaluator
     tols: dict[str, float]
@@ -97,18 +91,21 @@ class _Analysis:
     null_dim: int = 0
     ev_r: FrequencyEvaluator | None = None   # the reduced system K (strict test with D + D' singular)
 
+    @property
+    def data(self) -> StateSpaceData:
+        """The working realization (unscaled)."""
+        return self.work.system
+
     # ---- frequency evaluation on the scaled system
     @staticmethod
     def _rho(ev: FrequencyEvaluator, w: Any) -> tuple[np.ndarray, np.ndarray]:
-        lam, gain, mag = ev.lambda_min_and_gain(w)
-        den = 2.0 * np.maximum(np.maximum(gain, _RHO_FLOOR * mag), 1e-300)
-        rho = lam / den
+        rho, lam, _, _ = ev.channel_margin(w, _RHO_FLOOR)
         bad = ~np.isfinite(rho)        # at a pole on the imaginary axis: no information
         rho[bad], lam[bad] = np.inf, np.inf
         return rho, lam
 
     def rho_G(self, w: Any) -> tuple[np.ndarray, np.ndarray]:
-        """``rho`` of ``G`` itself."""
+        """``rho`` of ``G`` itself (channel-scaled, see :meth:`FrequencyEvaluator.channel_margin`)."""
         return self._rho(self.ev, w)
 
     def rho(self, w: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -118,13 +115,14 @@ class _Analysis:
         ``G`` at high frequency, so its normalised value is not a meaningful
         distance to the boundary there; the reduced system ``K`` has
         ``D_r + D_r' > 0`` and no such decay, and ``G + G^H > 0`` exactly where
-        ``K + K^H > 0`` (module docstring).
+        ``K + K^H > 0`` (see :mod:`lmispr.certify.reduction`).
         """
         return self._rho(self.ev_r if self.ev_r is not None else self.ev, w)
 
     def witness(self, w_s: float, rho: float, src: str = "") -> dict[str, Any]:
         sc = self.scaling
-        rg, lg = self.rho_G([w_s])
+        rg, _ = self.rho_G([w_s])
+        lg = self.ev.lambda_min([w_s])
         out = {"omega": float(sc.omega_to_original(w_s)), "lambda_min": float(lg[0] / sc.g ** 2),
                "rho": float(rg[0])}
         if self.ev_r is not None and src != "zero_of_G":
@@ -149,11 +147,16 @@ def _tols(overrides: Mapping[str, Any]) -> dict[str, float]:
     return merge_tolerances(DEFAULTS, overrides)
 
 
-def _setup(sys: Any, strict: bool, tols: Mapping[str, Any]) -> _Analysis:
+def _setup(sys: Any, strict: bool, tols: Mapping[str, Any], work: WorkingRealization | None = None) -> _Analysis:
+    """The analysis of ``sys`` on its working realization (computed unless given)."""
     data = as_statespace_data(sys, "sys", square=True)
-    scaled, scaling = scale_realization(data)
+    if work is None:
+        work = working_realization(data)
+    scaled, scaling = scale_realization(work.system, balance=work.kind == "given")
     ev = FrequencyEvaluator(scaled.A, scaled.B, scaled.C, scaled.D)
-    an = _Analysis(data, scaled, scaling, ev, _tols(tols), strict)
+    an = _Analysis(data, work, scaled, scaling, ev, _tols(tols), strict)
+    an.evidence["working_realization"] = work.kind
+    an.evidence["similarity_condition"] = float(work.cond)
     nb = float(np.linalg.norm(scaled.B, 2)) if scaled.B.size else 0.0
     nc = float(np.linalg.norm(scaled.C, 2)) if scaled.C.size else 0.0
     an.gref = max(1.0 if (nb > 0 and nc > 0) else 0.0, float(np.linalg.norm(scaled.D, 2))) or 1.0

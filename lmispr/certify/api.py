@@ -82,7 +82,6 @@ Examples
 
 from __future__ import annotations
 
-import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -92,13 +91,11 @@ import numpy as np
 
 from ..systems import StateSpaceData, as_real_number, as_statespace_data
 from .analysis import DEFAULTS as _EXACT_DEFAULTS
-from .analysis import AxisTest, merge_tolerances
-from .check import check_kyp_certificate, check_refutation
-from .conditions import necessary_conditions
-from .lmi import check_solver, solve_kyp_lmi
-from .reduction import feedthrough_split, symmetric_correction
-from .riccati import pr_riccati, spr_riccati
-from .sweep import sweep_test
+from .analysis import merge_tolerances
+from .check import check_certificate, check_refutation
+from .lmi import check_solver
+from .routes import Outcome, exact_route, lmi_route, sweep_route
+from .verdict import SOLVER_STATUS_MAP, Verdict, map_solver_status
 
 __all__ = [
     "Verdict",
@@ -112,55 +109,11 @@ __all__ = [
 ]
 
 
-class Verdict(str, enum.Enum):
-    """The three-way outcome of a certification."""
-
-    CERTIFIED = "certified"
-    REFUTED = "refuted"
-    INCONCLUSIVE = "inconclusive"
-
-    def __str__(self) -> str:
-        return self.value
-
-
-#: How a cvxpy solver status maps to a verdict. ``None`` means "no verdict
-#: from the status": the margin ``t*`` and the independent check of ``P``
-#: decide. No status maps to CERTIFIED, and any status not listed is
-#: INCONCLUSIVE (see :func:`map_solver_status`). The margin program is always
-#: feasible and bounded, so "infeasible" and "unbounded" mean solver failure.
-SOLVER_STATUS_MAP: Mapping[str, Verdict | None] = {
-    "optimal": None,
-    "optimal_inaccurate": Verdict.INCONCLUSIVE,
-    "infeasible": Verdict.INCONCLUSIVE,
-    "infeasible_inaccurate": Verdict.INCONCLUSIVE,
-    "unbounded": Verdict.INCONCLUSIVE,
-    "unbounded_inaccurate": Verdict.INCONCLUSIVE,
-    "infeasible_or_unbounded": Verdict.INCONCLUSIVE,
-    "user_limit": Verdict.INCONCLUSIVE,
-    "solver_error": Verdict.INCONCLUSIVE,
-    "timeout": Verdict.INCONCLUSIVE,
-    "unknown": Verdict.INCONCLUSIVE,
-}
-
-
-def map_solver_status(status: Any) -> Verdict | None:
-    """Map a solver status through :data:`SOLVER_STATUS_MAP` (unknown: INCONCLUSIVE).
-
-    Examples
-    --------
-    >>> map_solver_status("optimal") is None, map_solver_status("optimal_inaccurate").value
-    (True, 'inconclusive')
-    >>> map_solver_status("something new").value
-    'inconclusive'
-    """
-    return SOLVER_STATUS_MAP.get(str(status).lower(), Verdict.INCONCLUSIVE)
-
-
 #: The default tolerances (see the module docstring).
 DEFAULT_TOLERANCES: Mapping[str, float] = {
     **_EXACT_DEFAULTS,
     "rtol": 0.0,
-    "eq_rtol": 1e-9,
+    "eq_rtol": 0.0,
     "pr_rtol": 1e-7,
     "lmi_tol": 0.0,
 }
@@ -260,6 +213,14 @@ class Certificate:
         The tolerances used (see the module docstring).
     seconds : float
         Total wall-clock time.
+    working : StateSpaceData or None
+        The working realization ``(T^-1 A T, T^-1 B, C T, D)`` in which the
+        certificate was built and checked (:mod:`lmispr.certify.working`);
+        None when that is ``system`` itself.
+    T : numpy.ndarray or None
+        The similarity ``x = T x_w`` (None with ``working``).
+    P_working : numpy.ndarray or None
+        The KYP matrix of ``working``; ``P = T^-T P_working T^-1``.
     """
 
     verdict: Verdict
@@ -272,13 +233,18 @@ class Certificate:
     solver: dict[str, Any] = field(default_factory=dict)
     tolerances: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
+    working: StateSpaceData | None = None
+    T: np.ndarray | None = None
+    P_working: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "verdict", Verdict(self.verdict))
-        if self.P is not None:
-            P = np.array(self.P, dtype=float)
-            P.setflags(write=False)
-            object.__setattr__(self, "P", P)
+        for key in ("P", "T", "P_working"):
+            X = getattr(self, key)
+            if X is not None:
+                X = np.array(X, dtype=float)
+                X.setflags(write=False)
+                object.__setattr__(self, key, X)
 
     @property
     def is_spr(self) -> bool:
@@ -304,12 +270,16 @@ class Certificate:
                pr_rtol: float | None = None) -> bool:
         """Independent numpy re-check of the stored witness.
 
-        CERTIFIED: :func:`lmispr.certify.check.check_kyp_certificate` on ``system`` and
-        ``P`` (eigenvalues by ``numpy.linalg.eigvalsh``), with the stored
+        CERTIFIED: :func:`lmispr.certify.check.check_certificate`: the KYP
+        check of ``P`` on ``system`` (eigenvalues by ``numpy.linalg.eigvalsh``)
+        or, with a working realization, the similarity residuals, the KYP
+        check of ``P_working`` on ``working``, and ``P`` on ``system`` (or
+        its consistency with ``T^-T P_working T^-1`` where the given
+        coordinates are too ill-conditioned for that check), with the stored
         tolerances unless overridden. REFUTED: the refutation witness is
-        recomputed from ``system`` (the eigenvalue, the Hermitian part at
-        ``omega`` by a dense solve, or the matrix condition). INCONCLUSIVE:
-        False.
+        recomputed from ``system`` against its rounding-error bound (the
+        eigenvalue, the Hermitian part at ``omega`` by dense solves, or the
+        matrix condition). INCONCLUSIVE: False.
 
         Examples
         --------
@@ -317,16 +287,14 @@ class Certificate:
         >>> certify_spr(([[-1.0]], [[1.0]], [[-1.0]])).verify()
         True
         """
-        s = self.system
         if self.verdict is Verdict.CERTIFIED:
-            if self.P is None:
+            if self.P is None or (self.working is not None and (self.T is None or self.P_working is None)):
                 return False
-            chk = check_kyp_certificate(s.A, s.B, s.C, s.D, self.P, strict=self.strict,
-                                        null_dim=int(self.evidence.get("null_dim", 0)),
-                                        rtol=self._tol("rtol", rtol), eq_rtol=self._tol("eq_rtol", eq_rtol),
-                                        pr_rtol=self._tol("pr_rtol", pr_rtol),
-                                        feedthrough_tol=self._tol("feedthrough_tol", None))
-            return bool(chk.ok)
+            tols = {"rtol": self._tol("rtol", rtol), "eq_rtol": self._tol("eq_rtol", eq_rtol),
+                    "pr_rtol": self._tol("pr_rtol", pr_rtol), "feedthrough_tol": self._tol("feedthrough_tol", None)}
+            ok, _, _ = check_certificate(self.system, self.P, self.strict, int(self.evidence.get("null_dim", 0)), tols,
+                                         working=self.working, T=self.T, P_working=self.P_working)
+            return bool(ok)
         if self.verdict is Verdict.REFUTED:
             return check_refutation(self.system, self.evidence, self.strict,
                                     {k: self._tol(k, None) for k in _HAM_KEYS})
@@ -344,35 +312,52 @@ class Certificate:
         >>> c2.verdict.value, c2.verify(), float(c2.P[0, 0])
         ('certified', True, 2.0)
         """
-        s = self.system
+        def system(x: StateSpaceData) -> dict[str, Any]:
+            return {"A": _to_json(x.A), "B": _to_json(x.B), "C": _to_json(x.C), "D": _to_json(x.D),
+                    "n": int(x.nstates), "m": int(x.ninputs)}
+
+        def matrix(X: np.ndarray | None) -> Any:
+            return None if X is None else _to_json(X)
+
         return {
             "verdict": self.verdict.value,
             "strict": bool(self.strict),
             "method": self.method,
-            "system": {"A": _to_json(s.A), "B": _to_json(s.B), "C": _to_json(s.C), "D": _to_json(s.D),
-                       "n": int(s.nstates), "m": int(s.ninputs)},
-            "P": None if self.P is None else _to_json(self.P),
+            "system": system(self.system),
+            "P": matrix(self.P),
             "margins": _to_json(self.margins),
             "evidence": _to_json(self.evidence),
             "solver": _to_json(self.solver),
             "tolerances": _to_json(self.tolerances),
             "seconds": float(self.seconds),
+            "working": None if self.working is None else system(self.working),
+            "T": matrix(self.T),
+            "P_working": matrix(self.P_working),
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "Certificate":
         """Inverse of :meth:`to_dict`."""
-        sd = d["system"]
-        n, m = int(sd.get("n", len(sd["A"]))), int(sd.get("m", len(sd["D"])))
-        A = np.asarray(sd["A"], dtype=float).reshape(n, n)
-        B = np.asarray(sd["B"], dtype=float).reshape(n, m)
-        C = np.asarray(sd["C"], dtype=float).reshape(m, n)
-        D = np.asarray(sd["D"], dtype=float).reshape(m, m)
-        P = None if d.get("P") is None else np.asarray(d["P"], dtype=float).reshape(n, n)
+
+        def system(sd: Mapping[str, Any]) -> StateSpaceData:
+            n, m = int(sd.get("n", len(sd["A"]))), int(sd.get("m", len(sd["D"])))
+            return StateSpaceData(np.asarray(sd["A"], dtype=float).reshape(n, n),
+                                  np.asarray(sd["B"], dtype=float).reshape(n, m),
+                                  np.asarray(sd["C"], dtype=float).reshape(m, n),
+                                  np.asarray(sd["D"], dtype=float).reshape(m, m))
+
+        s = system(d["system"])
+        n = s.nstates
+
+        def matrix(key: str) -> np.ndarray | None:
+            return None if d.get(key) is None else np.asarray(d[key], dtype=float).reshape(n, n)
+
         return cls(verdict=Verdict(d["verdict"]), strict=bool(d["strict"]), method=str(d["method"]),
-                   system=StateSpaceData(A, B, C, D), P=P, margins=_from_json(dict(d.get("margins", {}))),
+                   system=s, P=matrix("P"), margins=_from_json(dict(d.get("margins", {}))),
                    evidence=_from_json(dict(d.get("evidence", {}))), solver=_from_json(dict(d.get("solver", {}))),
-                   tolerances=_from_json(dict(d.get("tolerances", {}))), seconds=float(d.get("seconds", 0.0)))
+                   tolerances=_from_json(dict(d.get("tolerances", {}))), seconds=float(d.get("seconds", 0.0)),
+                   working=None if d.get("working") is None else system(d["working"]), T=matrix("T"),
+                   P_working=matrix("P_working"))
 
     def __repr__(self) -> str:
         extra = ""
@@ -381,86 +366,6 @@ class Certificate:
         return (f"Certificate(verdict={self.verdict.value!r}, strict={self.strict}, method={self.method!r}, "
                 f"n={self.system.nstates}, m={self.system.ninputs}, reason={self.reason!r}{extra}, "
                 f"solver={self.solver.get('name')!r}, seconds={self.seconds:.3g})")
-
-
-def _make(verdict: Verdict, strict: bool, method: str, data: StateSpaceData, t0: float, *,
-          P: np.ndarray | None = None, margins: Mapping[str, float] | None = None,
-          evidence: Mapping[str, Any] | None = None, solver: Mapping[str, Any] | None = None,
-          tols: Mapping[str, float]) -> Certificate:
-    return Certificate(verdict=verdict, strict=strict, method=method, system=data, P=P,
-                       margins=dict(margins or {}), evidence=dict(evidence or {}), solver=dict(solver or {}),
-                       tolerances=dict(tols), seconds=time.perf_counter() - t0)
-
-
-def _check(data: StateSpaceData, P: np.ndarray, strict: bool, null_dim: int, tols: Mapping[str, float]):
-    return check_kyp_certificate(data.A, data.B, data.C, data.D, P, strict=strict, null_dim=null_dim,
-                                 rtol=tols["rtol"], eq_rtol=tols["eq_rtol"], pr_rtol=tols["pr_rtol"],
-                                 feedthrough_tol=tols["feedthrough_tol"])
-
-
-def _ev_from_test(res: AxisTest) -> dict[str, Any]:
-    ev = dict(res.evidence)
-    ev["reason"] = res.reason
-    an = res._analysis
-    if an is not None:
-        ev["null_dim"] = int(an.null_dim)
-    return ev
-
-
-def _lmi(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: Any,
-         solver_options: Any, time_limit: float | None, evidence: dict[str, Any]
-         ) -> tuple[Verdict, np.ndarray | None, dict, dict, dict]:
-    """The KYP-LMI route: necessary conditions, the SDP, the check, then a sweep for evidence.
-
-    Returns ``(verdict, P, margins, evidence, solver_info)``.
-    """
-    ht = {k: tols[k] for k in _HAM_KEYS}
-    nec = necessary_conditions(data, strict=strict, **ht)
-    ev = dict(evidence)
-    ev.update(_ev_from_test(nec))
-    if nec.holds is False:
-        return Verdict.REFUTED, None, {}, _ev_from_test(nec), {"name": None, "status": "not run"}
-    null_dim = int(nec._analysis.null_dim)
-    ev["null_dim"] = null_dim
-    if data.nstates == 0:
-        P = np.zeros((0, 0))
-        chk = _check(data, P, strict, null_dim, tols)
-        if chk.ok:
-            ev["reason"] = "spr" if strict else "pr"
-            return Verdict.CERTIFIED, P, dict(chk.margins), ev, {"name": "static", "status": "verified"}
-        return Verdict.INCONCLUSIVE, None, dict(chk.margins), ev, {"name": "static", "status": "failed"}
-    an = nec._analysis
-    sd, sc = an.scaled, an.scaling
-    D = None if not np.any(sd.D != 0) and null_dim == data.ninputs else sd.D
-    res = solve_kyp_lmi(sd.A, sd.B, sd.C, D, strict=strict, null_dim=null_dim, solver=solver,
-                        solver_options=solver_options, time_limit=time_limit)
-    info = {"name": res.solver, "status": res.status, "seconds": res.seconds, "t": res.t,
-            "attempts": [dict(a) for a in res.attempts]}
-    mapped = map_solver_status(res.status)
-    ev["lmi_t"] = res.t
-    margins: dict[str, float] = {}
-    if mapped is None and res.P is not None and res.t > tols["lmi_tol"]:
-        P = sc.P_to_original(res.P)
-        if null_dim:
-            W2 = feedthrough_split(data.D, null_dim).W2
-            P = symmetric_correction(P, data.B, data.C, W2)
-        chk = _check(data, P, strict, null_dim, tols)
-        margins = dict(chk.margins)
-        if chk.ok:
-            ev["reason"] = "spr" if strict else "pr"
-            return Verdict.CERTIFIED, P, margins, ev, info
-        ev["lmi_check_failures"] = list(chk.failures)
-    # no certificate: look for a checkable witness with a dense frequency sweep
-    sw = sweep_test(data, strict=strict, **ht)
-    if sw.holds is False:
-        wev = _ev_from_test(sw)
-        wev["lmi_t"] = res.t
-        wev["lmi_status"] = res.status
-        return Verdict.REFUTED, None, margins, wev, info
-    ev["reason"] = ("lmi_" + res.status) if mapped is not None else (
-        "lmi_margin_not_positive" if not res.t > tols["lmi_tol"] else "lmi_certificate_failed_check")
-    ev["sweep_min_rho"] = sw.evidence.get("min_rho")
-    return Verdict.INCONCLUSIVE, None, margins, ev, info
 
 
 def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: Any,
@@ -475,61 +380,25 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
     if solver is not None:
         check_solver(solver)
     data = as_statespace_data(sys, "sys", square=True)
-    ht = {k: tols[k] for k in _HAM_KEYS}
     if method == "sweep":
-        sw = sweep_test(data, strict=strict, **ht)
-        ev = _ev_from_test(sw)
-        verdict = Verdict.REFUTED if sw.holds is False else Verdict.INCONCLUSIVE
-        if sw.holds is True:        # a static gain: the necessary conditions decide, but the sweep
-            ev["reason"] = "sweep_never_certifies"   # never certifies
-        return _make(verdict, strict, method, data, t0, evidence=ev, solver={"name": None, "status": "sweep"},
-                     tols=tols)
-    if method == "lmi":
-        v, P, mg, ev, info = _lmi(data, strict, tols, solver, solver_options, time_limit, {})
-        return _make(v, strict, method, data, t0, P=P, margins=mg, evidence=ev, solver=info, tols=tols)
-    # "auto" and "hamiltonian": the exact test decides
-    ts = time.perf_counter()
-    res, P = (spr_riccati if strict else pr_riccati)(data, **ht)
-    ev = _ev_from_test(res)
-    exact = {"holds": res.holds, "reason": res.reason, "seconds": time.perf_counter() - ts}
-    if res.holds is False:
-        return _make(Verdict.REFUTED, strict, method, data, t0, evidence=ev,
-                     solver={"name": None, "status": "exact test", "seconds": exact["seconds"]}, tols=tols)
-    null_dim = int(ev.get("null_dim", 0))
-    fail_msg: list[str] = []
-    if res.holds is True and P is not None:
-        chk = _check(data, P, strict, null_dim, tols)
-        info = {"name": "static" if data.nstates == 0 else "riccati", "status": "verified" if chk.ok else "failed",
-                "seconds": time.perf_counter() - ts}
-        if chk.ok:
-            mg = dict(chk.margins)
-            mg["hurwitz_margin"] = float(ev.get("hurwitz_margin", float("nan")))
-            return _make(Verdict.CERTIFIED, strict, method, data, t0, P=P, margins=mg, evidence=ev,
-                         solver=info, tols=tols)
-        fail_msg = list(chk.failures)
-    if method == "hamiltonian":
-        ev["reason"] = "no_verified_certificate" if res.holds else res.reason
-        ev["riccati_check_failures"] = fail_msg
-        return _make(Verdict.INCONCLUSIVE, strict, method, data, t0, evidence=ev,
-                     solver={"name": "riccati", "status": "failed"}, tols=tols)
-    # auto: fall back to the LMI
-    base = {"exact_test": exact}
-    if fail_msg:
-        base["riccati_check_failures"] = fail_msg
-    if lmi_max_states is not None and data.nstates > lmi_max_states:
-        ev.update(base)
-        ev["reason"] = "no_verified_certificate" if res.holds else res.reason
-        ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
-        return _make(Verdict.INCONCLUSIVE, strict, method, data, t0, evidence=ev,
-                     solver={"name": None, "status": "lmi skipped"}, tols=tols)
-    v, P2, mg, ev2, info = _lmi(data, strict, tols, solver, solver_options, time_limit, base)
-    if res.holds is True and v is Verdict.REFUTED:
-        # the exact test and the sweep disagree: a witness exists, so report it, but say so
-        ev2["exact_test"] = exact
-    if v is Verdict.CERTIFIED:
-        mg["hurwitz_margin"] = float(ev.get("hurwitz_margin", float("nan")))
-        ev2.setdefault("exact_test", exact)
-    return _make(v, strict, method, data, t0, P=P2, margins=mg, evidence=ev2, solver=info, tols=tols)
+        out = sweep_route(data, strict, tols)
+    elif method == "lmi":
+        out = lmi_route(data, strict, tols, solver, solver_options, time_limit, {})
+    else:                        # "auto" and "hamiltonian": the exact test decides
+        out, an, ev = exact_route(data, strict, tols)
+        if out is None and method == "hamiltonian":
+            out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": "riccati", "status": "failed"})
+        elif out is None and lmi_max_states is not None and data.nstates > lmi_max_states:
+            ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
+            out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": None, "status": "lmi skipped"})
+        elif out is None:        # auto: the LMI is the last resort
+            base = {k: ev[k] for k in ("exact_test", "riccati", "riccati_check_failures") if k in ev}
+            out = lmi_route(data, strict, tols, solver, solver_options, time_limit, base,
+                            an if an.holds is not False else None)
+    return Certificate(verdict=out.verdict, strict=strict, method=method, system=data, P=out.P,
+                       margins=dict(out.margins), evidence=dict(out.evidence), solver=dict(out.solver),
+                       tolerances=dict(tols), seconds=time.perf_counter() - t0, working=out.working, T=out.T,
+                       P_working=out.P_working)
 
 
 def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
@@ -614,9 +483,9 @@ def certify_pr(sys: Any, method: str = "auto", *, solver: Any = None,
     >>> from lmispr.certify import certify_pr
     >>> certify_pr(control.tf([1, 0], [1, 0.2, 1])).verdict.value
     'certified'
-    >>> c = certify_pr(([[0.0]], [[1.0]], [[1.0]]))           # 1/s: lossless, decided by the LMI
+    >>> c = certify_pr(([[0.0]], [[1.0]], [[1.0]]))           # 1/s: lossless, an invariant-subspace certificate
     >>> c.verdict.value, c.solver["name"]
-    ('certified', 'CLARABEL')
+    ('certified', 'invariant')
     >>> certify_pr(control.tf([1, -1], [1, 1])).verdict.value
     'refuted'
     """

@@ -19,15 +19,19 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..systems import StateSpaceData, symmetrize
-from .analysis import _EPS, _RHO_FLOOR
-from .conditions import necessary_conditions
-from .realization import hidden_mode_test, scale_realization
-from .reduction import feedthrough_split, spr_reduction
+from .analysis import _EPS, _setup
+from .conditions import _spr_necessary, necessary_conditions
+from .decisions import DECISION_FACTOR, decide, gamma
+from .realization import hidden_mode_test
+from .reduction import feedthrough_split
+from .sweep import frequency_decision
+from .working import similarity_residuals, similarity_tolerance, working_realization
 
 __all__ = [
     "KYPCheck",
     "check_kyp_certificate",
     "check_refutation",
+    "check_certificate",
 ]
 
 
@@ -221,7 +225,7 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
     blocks = _KYPBlocks.build(A, B, C, D, Ps, split)
     t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
     if k:
-        _check_equality(t, blocks, C, split.W2, eq_rtol)
+        _check_equality(t, blocks, B, C, split.W2, eq_rtol)
     else:
         t.margins["PB_residual_rel"] = float(np.linalg.norm(blocks.E, 2) / max(blocks.nC, 1e-300))
     if strict:
@@ -250,8 +254,8 @@ class _Tally:
     floor_only: list[str] = field(default_factory=list)    # failed only by the rounding floor
 
     def definite(self, lam: float, nrm: float, floor: float, rtol: float, msg: str) -> None:
-        """Require ``lam > max(rtol * nrm, floor)``; else record ``msg``."""
-        if not lam > max(rtol * nrm, floor):
+        """Require ``lam > max(rtol * nrm, DECISION_FACTOR * floor)``; else record ``msg``."""
+        if not lam > max(rtol * nrm, DECISION_FACTOR * floor):
             self.fails.append(msg)
             if lam > rtol * nrm:
                 self.floor_only.append(msg)
@@ -339,16 +343,27 @@ class _KYPBlocks:
         return float(np.linalg.eigvalsh(-Mfull)[0] / max(_norm_bound(magF), 1e-300))
 
 
-def _check_equality(t: _Tally, b: _KYPBlocks, C: np.ndarray, W2: np.ndarray, eq_rtol: float) -> None:
-    """``(P B - C') W2 = 0``, measured after the Jacobi scaling of ``P``."""
+def _check_equality(t: _Tally, b: _KYPBlocks, B: np.ndarray, C: np.ndarray, W2: np.ndarray, eq_rtol: float) -> None:
+    """``(P B - C') W2 = 0``, measured after the Jacobi scaling of ``P``.
+
+    The scaled relative residual must be at most ``eq_rtol`` plus
+    :data:`~lmispr.certify.decisions.DECISION_FACTOR` times the relative
+    rounding bound ``gamma_(n+1) (|P| |B W2| + |C' W2|)`` of forming it.
+    """
     E2 = b.E @ W2
     C2t = C.T @ W2
     t.margins["PB_residual_rel"] = float(np.linalg.norm(E2, 2) / max(b.nC, 1e-300))
     den = float(np.linalg.norm(b.sP[:, None] * C2t, 2))
     res = float(np.linalg.norm(b.sP[:, None] * E2, 2)) / max(den, 1e-300)
+    n = b.Ps.shape[0]
+    rnd = gamma(n + 1) * (np.abs(b.Ps) @ np.abs(B @ W2) + np.abs(C2t))
+    rnd_rel = float(np.linalg.norm(b.sP[:, None] * rnd, 2)) / max(den, 1e-300)
     t.margins["PB_residual_scaled"] = res
-    if not res <= eq_rtol:
-        t.fails.append(f"(PB - C') W2 = 0 fails: scaled relative residual {res:.3g} > {eq_rtol:g}")
+    t.margins["PB_residual_rounding"] = rnd_rel
+    lim = eq_rtol + DECISION_FACTOR * rnd_rel
+    if not res <= lim:
+        t.fails.append(f"(PB - C') W2 = 0 fails: scaled relative residual {res:.3g} > {lim:.3g} "
+                       f"(eq_rtol {eq_rtol:g} plus {DECISION_FACTOR:g} x the rounding bound {rnd_rel:.3g})")
 
 
 def _check_strict_kyp(t: _Tally, b: _KYPBlocks, B: np.ndarray, split: Any, rtol: float) -> None:
@@ -385,20 +400,47 @@ def _check_nonstrict_kyp(t: _Tally, b: _KYPBlocks, B: np.ndarray, split: Any, pr
                        f"{lmax / nMs:.3g} > {pr_rtol:g})")
 
 
-def _rho_dense(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: float) -> tuple[float, float]:
-    """``(rho, lambda_min)`` of ``G + G^H`` at ``w`` by a dense solve (independent of the evaluator)."""
-    n = A.shape[0]
-    if n:
-        X = np.linalg.solve(1j * w * np.eye(n) - A, B.astype(complex))
-        G = C @ X + D
-        mag = float(np.linalg.norm(C, 2) * np.linalg.norm(X) + (np.linalg.norm(D, 2) if D.size else 0.0))
-    else:
-        G = D.astype(complex)
-        mag = float(np.linalg.norm(D, 2))
-    H = G + G.conj().T
-    lam = float(np.linalg.eigvalsh(H)[0])
-    den = 2.0 * max(float(np.linalg.norm(G, 2)), _RHO_FLOOR * mag, 1e-300)
-    return lam / den, lam
+def _eigen_refutation(s: StateSpaceData, ev: Mapping[str, Any], reason: str, htol: float) -> bool:
+    """Re-decide an eigenvalue witness from a fresh working realization of ``s``."""
+    work = working_realization(s)
+    lam = complex(float(ev["eigenvalue_real"]), float(ev["eigenvalue_imag"]))
+    eig, bnd = work.eigenvalues, work.eigenvalue_bounds
+    if eig.size == 0:
+        return False
+    i = int(np.argmin(np.abs(eig - lam)))
+    if not abs(eig[i] - lam) <= max(1e-6 * max(abs(lam), 1e-300), 10.0 * bnd[i]):
+        return False
+    l, b = eig[i], bnd[i]
+    thr = htol * float(np.max(np.abs(eig)))
+    stable = decide(-l.real, thr, b).holds
+    unstable = decide(l.real, thr, b).holds is True
+    if reason == "not_hurwitz":
+        return stable is False
+    if reason == "unstable":
+        return unstable
+    h = hidden_mode_test(work.system.A, work.system.B, work.system.C, l)
+    return bool(stable is False and not unstable and h["controllable"] != h["observable"])
+
+
+def _frequency_refutation(s: StateSpaceData, ev: Mapping[str, Any], strict: bool,
+                          tolerances: Mapping[str, float]) -> bool:
+    """Re-decide a frequency witness: dense solves with error bounds (see :func:`frequency_decision`)."""
+    tol = float(tolerances["tol"])
+    w = float(ev["omega"])
+    if not math.isfinite(w):
+        R = s.D + s.D.T
+        lam = float(np.linalg.eigvalsh(R)[0])
+        nR = float(np.linalg.norm(R, 2))
+        return bool(lam <= tol * nR if strict else lam < -tol * max(nR, 1.0))
+    an = _setup(s, strict, tolerances)
+    src = "zero_of_G"
+    if ev.get("metric") == "reduced":
+        if not _spr_necessary(an) or an.ev_r is None:
+            return False
+        src = ""
+    m = frequency_decision(an, float(an.scaling.omega_to_scaled(w)), src)
+    thr = 2.0 * tol * m["nmag"] if strict else -2.0 * tol * m["mu"]
+    return decide(m["lam"], thr, m["bound"]).holds is False
 
 
 def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict: bool,
@@ -407,7 +449,12 @@ def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict
 
     ``tolerances`` holds the tolerances of the exact test (``tol``,
     ``hurwitz_tol``, ``axis_tol``, ``feedthrough_tol``). True when the witness
-    still shows the violation.
+    still shows the violation, decided against its rounding-error bound
+    (:mod:`lmispr.certify.decisions`): an eigenvalue from a fresh working
+    realization with its bound, the Hermitian part at ``omega`` by dense
+    solves with the bound of
+    :func:`~lmispr.certify.frequency.bounded_response`, ``D + D'`` under the
+    stored congruence, or the Markov-parameter conditions.
 
     Examples
     --------
@@ -419,19 +466,9 @@ def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict
     """
     ev, s = evidence, system
     reason = ev.get("reason")
-    tol = float(tolerances["tol"])
     try:
         if reason in ("not_hurwitz", "unstable", "hidden_marginal_mode"):
-            lam = complex(float(ev["eigenvalue_real"]), float(ev["eigenvalue_imag"]))
-            eig = np.linalg.eigvals(s.A)
-            close = float(np.min(np.abs(eig - lam))) <= 1e-6 * max(1.0, abs(lam), float(np.linalg.norm(s.A, 2)))
-            thr = float(ev["real_part_threshold"])
-            if reason == "not_hurwitz":
-                return bool(close and lam.real >= thr)
-            if reason == "unstable":
-                return bool(close and lam.real > thr)
-            h = hidden_mode_test(s.A, s.B, s.C, lam)
-            return bool(close and abs(lam.real) <= thr and h["controllable"] != h["observable"])
+            return _eigen_refutation(s, ev, str(reason), float(tolerances["hurwitz_tol"]))
         if reason == "feedthrough_not_psd":
             if "channel_scaling" in ev:
                 # the witness is a congruence S (D + D') S with a negative eigenvalue (same inertia)
@@ -440,22 +477,109 @@ def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict
                 return bool(np.linalg.eigvalsh(0.5 * (Rs + Rs.T))[0] < float(ev["threshold"]))
             return bool(np.linalg.eigvalsh(s.D + s.D.T)[0] < float(ev["threshold"]))
         if reason in ("hermitian_part_not_positive_definite", "hermitian_part_negative"):
-            w = float(ev["omega"])
-            if not math.isfinite(w):
-                R = s.D + s.D.T
-                lam = float(np.linalg.eigvalsh(R)[0])
-                nR = float(np.linalg.norm(R, 2))
-                return bool(lam <= tol * nR if strict else lam < -tol * max(nR, 1.0))
-            if ev.get("metric") == "reduced":
-                sd, sc = scale_realization(s)
-                red = spr_reduction(sd.A, sd.B, sd.C, sd.D, int(ev.get("null_dim", 0)))
-                rho, _ = _rho_dense(red.A_r, red.B_r, red.C_r, red.D_r, float(sc.omega_to_scaled(w)))
-            else:
-                rho, _ = _rho_dense(s.A, s.B, s.C, s.D, w)
-            return bool(rho <= tol if strict else rho < -tol)
-        if reason in ("cb_not_symmetric", "cb_not_positive_definite", "high_frequency_condition"):
+            return _frequency_refutation(s, ev, strict, tolerances)
+        if reason in ("cb_not_symmetric", "cb_not_positive_definite", "high_frequency_condition",
+                      "zero_not_in_open_lhp"):
             r = necessary_conditions(s, strict=strict, **dict(tolerances))
             return bool(r.holds is False and r.reason == reason)
     except (KeyError, ValueError, TypeError, np.linalg.LinAlgError):
         return False
     return False
+
+
+def _kyp_kwargs(strict: bool, null_dim: int, tolerances: Mapping[str, float]) -> dict[str, Any]:
+    return {"strict": strict, "null_dim": null_dim, "rtol": float(tolerances["rtol"]),
+            "eq_rtol": float(tolerances["eq_rtol"]), "pr_rtol": float(tolerances["pr_rtol"]),
+            "feedthrough_tol": float(tolerances["feedthrough_tol"])}
+
+
+def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapping[str, float],
+              system: StateSpaceData, null_dim: int) -> dict[str, Any]:
+    """Does the certificate survive the perturbation that makes the working realization exactly similar?
+
+    The given system is exactly similar to ``(A_w + F_A, B_w + F_B, C_w + F_C, D)``
+    with ``||F_A|| <= ||T^-1|| r_A`` and so on (the residuals of
+    :func:`similarity_residuals` times their magnitudes); the compressed KYP
+    matrix at ``P_w`` moves by at most
+    ``2 ||P_w|| ||F_A|| + 2 (||P_w|| ||F_B|| + ||F_C||)``. The certificate
+    transfers (to first order) when that is below ``lambda_min`` of its
+    negative.
+    """
+    aT = np.abs(T)
+    A, B, C = system.A, system.B, system.C
+    fA = res["A"] * float(np.linalg.norm(np.abs(A) @ aT + aT @ np.abs(working.A)))
+    fB = res["B"] * float(np.linalg.norm(aT @ np.abs(working.B) + np.abs(B)))
+    fC = res["C"] * float(np.linalg.norm(np.abs(C) @ aT + np.abs(working.C)))
+    try:
+        nTi = float(np.linalg.norm(np.linalg.inv(T), 2))
+    except np.linalg.LinAlgError:
+        return {"certificate_transfers": False}
+    nP = float(np.linalg.norm(P_w, 2))
+    move = 2.0 * nP * nTi * fA + 2.0 * (nP * nTi * fB + fC)
+    split = feedthrough_split(working.D, null_dim)
+    E1 = (P_w @ working.B - working.C.T) @ split.W1
+    L = symmetrize(P_w @ working.A + working.A.T @ P_w)
+    R1 = symmetrize(split.W1.T @ (working.D + working.D.T) @ split.W1)
+    margin = float(np.linalg.eigvalsh(-np.block([[L, E1], [E1.T, -R1]]))[0])
+    return {"certificate_transfers": bool(margin > move), "transfer_margin": margin, "transfer_perturbation": move}
+
+
+def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: int, tolerances: Mapping[str, float],
+                      *, working: StateSpaceData | None = None, T: Any = None, P_working: Any = None
+                      ) -> tuple[bool, dict[str, float], dict[str, Any]]:
+    """The independent check of a certificate, in the given and, if any, in the working coordinates.
+
+    Without ``working``: :func:`check_kyp_certificate` of ``P`` on
+    ``system``. With it: the similarity residuals of
+    :func:`~lmispr.certify.working.similarity_residuals` must be at rounding
+    level (:func:`~lmispr.certify.working.similarity_tolerance`), and
+    ``P_working`` must pass :func:`check_kyp_certificate` on ``working``.
+    ``P`` is then checked on ``system`` as well: when that passes,
+    ``info["P_checked_in_given"]`` is True; when the given coordinates are
+    too ill-conditioned for it, ``P`` must instead equal
+    ``T^-T P_working T^-1`` (``T' P T = P_working`` to ``1e-8`` of the
+    magnitudes). Returns ``(ok, margins, info)``: the margins of the check
+    that decided (the working realization's when there is one) and the
+    diagnostics (``failures``, ``similarity_residuals``, the transfer test
+    of :func:`_transfer` for strict certificates).
+
+    Examples
+    --------
+    >>> from lmispr.systems import as_statespace_data
+    >>> s = as_statespace_data(([[-1.0]], [[1.0]], [[2.0]]))
+    >>> tols = {"rtol": 0.0, "eq_rtol": 1e-9, "pr_rtol": 1e-7, "feedthrough_tol": 1e-12}
+    >>> check_certificate(s, [[2.0]], True, 1, tols)[0]
+    True
+    """
+    kw = _kyp_kwargs(strict, null_dim, tolerances)
+    if working is None:
+        chk = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw)
+        return chk.ok, dict(chk.margins), {"failures": list(chk.failures), "P_checked_in_given": bool(chk.ok)}
+    T = np.asarray(T, dtype=float)
+    fails: list[str] = []
+    res = similarity_residuals(system, working, T)
+    lim = similarity_tolerance(system.nstates)
+    info: dict[str, Any] = {"similarity_residuals": res, "similarity_tolerance": lim}
+    if not max(res.values()) <= lim:
+        fails.append(f"the working realization is not similar to the system: residuals {res} > {lim:.3g}")
+    if P_working is None:
+        return False, {}, {"failures": fails + ["no working-realization certificate"]}
+    Pw = np.asarray(P_working, dtype=float)
+    chk_w = check_kyp_certificate(working.A, working.B, working.C, working.D, Pw, **kw)
+    fails += [f"working realization: {f}" for f in chk_w.failures]
+    chk_g = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw) if P is not None else None
+    info["P_checked_in_given"] = bool(chk_g is not None and chk_g.ok)
+    if chk_g is not None and not chk_g.ok:
+        info["given_check_failures"] = list(chk_g.failures)
+        Pm = np.asarray(P, dtype=float)
+        mag = float(np.linalg.norm(np.abs(T).T @ np.abs(Pm) @ np.abs(T)))
+        cons = float(np.linalg.norm(T.T @ Pm @ T - Pw)) / max(mag, 1e-300)
+        info["P_consistency"] = cons
+        if not cons <= 1e-8:
+            fails.append(f"P is not T^-T P_working T^-1 (relative residual {cons:.3g})")
+    elif chk_g is None:
+        fails.append("no certificate P for the given coordinates")
+    if strict and not fails:
+        info.update(_transfer(working, T, Pw, res, system, null_dim))
+    info["failures"] = fails
+    return not fails, dict(chk_w.margins), info

@@ -10,7 +10,9 @@ import scipy.linalg as sla
 
 from ..systems import symmetrize
 from .analysis import _EPS, AxisTest, _Analysis, _result, _setup
+from .decisions import decide, gamma, norm_bound
 from .frequency import FrequencyEvaluator
+from .markov import cb_definiteness, cb_symmetry, high_frequency_matrix, jacobi_min_eig
 from .realization import hidden_mode_test
 from .reduction import feedthrough_split, spr_reduction
 
@@ -20,69 +22,75 @@ __all__ = [
 
 
 def _hurwitz(an: _Analysis) -> bool:
-    """Stability test; sets the verdict when it fails. Returns True to continue."""
-    A = an.scaled.A
-    lam = np.linalg.eigvals(A)
-    i = int(np.argmax(lam.real))
-    alpha = float(lam.real[i])
+    """Stability decisions from the eigenvalues of the working realization and their error bounds.
+
+    The margin of an eigenvalue is ``-Re lambda`` against the threshold
+    ``hurwitz_tol rho(A)`` (the spectral radius: coordinate-free) and its
+    first-order error bound (:mod:`lmispr.certify.working`). Only an
+    eigenvalue that is not resolvably stable can be a violation
+    (:func:`~lmispr.certify.decisions.decide`), so a lightly damped slow mode
+    of a stiff model, ``-1e-5`` next to ``rho(A) = 1e10``, is not refuted
+    when it is negative beyond its bound. A decided
+    violation refutes (strict: ``not_hurwitz``); non-strict tests separate
+    decidedly unstable eigenvalues (``unstable``) from marginal ones, whose
+    modes must then be both controllable and observable, or neither. An
+    undecided eigenvalue does not refute: the certificate decides. Returns
+    True to continue (all eigenvalues stable or undecided).
+    """
+    lam, bnd = an.work.eigenvalues, an.work.eigenvalue_bounds
     htol = an.tols["hurwitz_tol"]
+    mod = np.abs(lam)
+    thr = htol * float(np.max(mod)) if mod.size else 0.0
+    dec = [decide(-l.real, thr, b) for l, b in zip(lam, bnd)]
+    held = np.array([d.holds for d in dec], dtype=object)
+    an.evidence["hurwitz_margin"] = float(np.min(-lam.real / np.maximum(mod, 1e-300)))
+    undecided = int(sum(h is None for h in held))
+    if undecided:
+        an.evidence["hurwitz_undecided"] = undecided
+    bad = [i for i, h in enumerate(held) if h is False]
+    if not bad:
+        return True
     c = an.scaling.c
-    an.evidence["hurwitz_margin"] = -alpha
-    if alpha < -htol:
-        return True
-    if alpha < 0 and _resolvably_stable(A, htol):
-        # Below the relative tolerance but accurately negative (a lightly damped mode of a stiff
-        # model, say -1e-5 next to ||A|| ~ 1e5): not a refutation; the certificate decides.
-        an.evidence["hurwitz_margin_below_tol"] = True
-        return True
-    hid = hidden_mode_test(A, an.scaled.B, an.scaled.C, lam[i])
-    hidden = [] if hid["controllable"] else ["uncontrollable"]
-    if not hid["observable"]:
-        hidden.append("unobservable")
-    ev = {"eigenvalue_real": float(lam[i].real * c), "eigenvalue_imag": float(lam[i].imag * c),
-          "real_part_threshold": float(-htol * c), "hidden": " and ".join(hidden) or None,
-          "omega": float(abs(lam[i].imag) * c)}
+    i = max(bad, key=lambda j: lam[j].real - bnd[j])
+    ev = _eigen_witness(an, lam[i], bnd[i])
     if an.strict:
         an.holds, an.reason = False, "not_hurwitz"
-    elif alpha > htol:
+        an.evidence.update(ev)
+        return False
+    unstable = [j for j in bad if decide(lam[j].real, thr, bnd[j]).holds is True]
+    if unstable:
+        j = max(unstable, key=lambda j: lam[j].real)
         an.holds, an.reason = False, "unstable"
-        ev["real_part_threshold"] = float(htol * c)
-    else:
-        an.holds, an.reason = None, "marginally_stable"
-        # A passive realization (P > 0, non-strict KYP) maps every eigenvector x of an
-        # imaginary-axis eigenvalue to a left eigenvector P x with C x = B' P x, so such a mode
-        # is either both controllable and observable or neither; anything else refutes.
-        for lam_i in lam[np.abs(lam.real) <= htol]:
-            h = hidden_mode_test(A, an.scaled.B, an.scaled.C, lam_i)
-            if h["controllable"] != h["observable"]:
-                an.holds, an.reason = False, "hidden_marginal_mode"
-                ev.update({"eigenvalue_real": float(lam_i.real * c), "eigenvalue_imag": float(lam_i.imag * c),
-                           "omega": float(abs(lam_i.imag) * c),
-                           "hidden": "uncontrollable" if not h["controllable"] else "unobservable",
-                           "real_part_threshold": float(htol * c)})
-                break
-    an.evidence.update(ev)
+        an.evidence.update(_eigen_witness(an, lam[j], bnd[j]))
+        return False
+    an.holds, an.reason = None, "marginally_stable"
+    an.evidence["marginal_eigenvalues"] = len(bad)
+    # A passive realization (P > 0, non-strict KYP) maps every eigenvector x of an
+    # imaginary-axis eigenvalue to a left eigenvector P x with C x = B' P x, so such a mode
+    # is either both controllable and observable or neither; anything else refutes.
+    for j in bad:
+        h = hidden_mode_test(an.scaled.A, an.scaled.B, an.scaled.C, lam[j] / c)
+        if h["controllable"] != h["observable"]:
+            an.holds, an.reason = False, "hidden_marginal_mode"
+            ev = _eigen_witness(an, lam[j], bnd[j])
+            ev["hidden"] = "uncontrollable" if not h["controllable"] else "unobservable"
+            an.evidence.update(ev)
+            break
+    an.evidence.update(ev if an.holds is None else {})
     return False
 
 
-def _resolvably_stable(A: np.ndarray, htol: float) -> bool:
-    """Whether every eigenvalue with real part above ``-htol`` is negative beyond its error bound.
-
-    The first-order error bound of a simple eigenvalue is ``eps ||A|| kappa`` with the condition
-    number ``kappa = ||x|| ||y|| / |y^H x|`` (right and left eigenvectors); a margin of 100 times
-    that bound is required. Defective or ill-conditioned eigenvalues fail the test.
-    """
-    lam, Y, X = sla.eig(A, left=True, right=True)
-    nA = float(np.linalg.norm(A, 2))
-    for i in np.flatnonzero(lam.real >= -htol):
-        x, y = X[:, i], Y[:, i]
-        den = abs(np.vdot(y, x))
-        if not den > 0:
-            return False
-        kappa = float(np.linalg.norm(x) * np.linalg.norm(y) / den)
-        if not lam[i].real < -100.0 * _EPS * nA * kappa:
-            return False
-    return True
+def _eigen_witness(an: _Analysis, lam: complex, bound: float) -> dict[str, Any]:
+    """The witness of an eigenvalue on or beyond the stability boundary, in the units of the system."""
+    c = an.scaling.c
+    hid = hidden_mode_test(an.scaled.A, an.scaled.B, an.scaled.C, lam / c)
+    hidden = [] if hid["controllable"] else ["uncontrollable"]
+    if not hid["observable"]:
+        hidden.append("unobservable")
+    return {"eigenvalue_real": float(lam.real), "eigenvalue_imag": float(lam.imag),
+            "eigenvalue_error_bound": float(bound), "hidden": " and ".join(hidden) or None,
+            "real_part_threshold": float(-an.tols["hurwitz_tol"] * float(np.max(np.abs(an.work.eigenvalues)))),
+            "omega": float(abs(lam.imag))}
 
 
 def _static(an: _Analysis) -> None:
@@ -166,40 +174,106 @@ def _spr_necessary(an: _Analysis) -> bool:
     an.null_dim = k
     zeroed = bool(k and np.any(lamR[:k] > rnd))
     an.evidence["feedthrough_rank"] = m - k
-    if k:
-        W2 = feedthrough_split(D, k).W2
-        B2, C2 = B @ W2, W2.T @ C
-        M2 = C2 @ B2
-        nM = max(float(np.linalg.norm(M2, 2)), 1.0)
-        asym = float(np.linalg.norm(M2 - M2.T, 2))
-        mu = float(np.linalg.eigvalsh(symmetrize(M2))[0])
-        an.evidence["cb_min_eig"] = mu
-        if asym > tol * nM:
-            an.holds = None if zeroed else False
-            an.reason = "cb_not_symmetric"
-            an.evidence.update({"cb_asymmetry": asym, "threshold": tol * nM})
-            _hf_witness(an)
-            return False
-        if mu <= tol * nM:
-            an.holds = None if zeroed else False
-            an.reason = "cb_not_positive_definite"
-            an.evidence.update({"threshold": tol * nM})
-            _hf_witness(an)
-            return False
+    split = feedthrough_split(an.given.D, k)
+    if k and not _limit_conditions(an, split, zeroed):
+        return False
     red = spr_reduction(A, B, C, D, k)
     an.reduction = red
     if k:
         an.ev_r = FrequencyEvaluator(red.A_r, red.B_r, red.C_r, red.D_r)
-    Rr = symmetrize(red.D_r + red.D_r.T)
-    lamRr = np.linalg.eigvalsh(Rr)
-    nRr = max(float(np.linalg.norm(Rr, 2)), 1.0)
-    an.evidence["hf_min_eig"] = float(lamRr[0])
-    if lamRr[0] <= tol * nRr:
+        if not _zeros(an, zeroed):
+            return False
+    Rr, E, Mag = high_frequency_matrix(an.given, split)
+    v, e = jacobi_min_eig(Rr, E, Mag)
+    d = decide(v, tol, e)
+    an.evidence.update(d.evidence("hf_min_eig"))
+    if d.holds is False:
         an.holds = None if zeroed else False
         an.reason = "high_frequency_condition"
-        an.evidence.update({"threshold": tol * nRr, "weak": bool(lamRr[0] >= -tol * nRr)})
+        an.evidence.update({"threshold": tol, "weak": bool(v >= -e)})
         _hf_witness(an)
         return False
+    if d.holds is None:
+        an.evidence["hf_undecided"] = True
+    return True
+
+
+def _zeros(an: _Analysis, zeroed: bool) -> bool:
+    """The zeros of ``G`` (eigenvalues of ``A_r``, singular ``D + D'``) must lie in the open left half-plane.
+
+    A zero that is not decidedly stable (margin ``-Re z`` against
+    ``hurwitz_tol`` times the spectral radius of ``A`` and of ``A_r``, and
+    its first-order bound: the eigenvalue condition
+    number times the rounding of forming and reducing ``A_r``, amplified by
+    ``1 + ||B2|| ||M2^-1 C2||``) refutes (``zero_not_in_open_lhp``): the
+    Hermitian part of ``G`` is singular (within rounding) at ``w = |Im z|``,
+    as at a zero at DC. Only zeros on the axis within tolerance are refuted
+    here; a zero decidedly in the right half-plane leaves a violation of the
+    Hermitian part for the frequency test to find. Zeros that are stable by
+    a wide margin are not examined further. Returns True to continue.
+    """
+    red = an.reduction
+    Ar = red.A_r
+    N = Ar.shape[0]
+    if N == 0:
+        return True
+    z = np.linalg.eigvals(Ar)
+    an.evidence["zeros_max_real"] = float(np.max(z.real))
+    nAr = norm_bound(Ar)
+    htol = an.tols["hurwitz_tol"]
+    near = -z.real <= 1e-6 * nAr
+    if not np.any(near):
+        return True
+    zz, Y, X = sla.eig(Ar, left=True, right=True)
+    den = np.abs(np.einsum("ij,ij->j", Y.conj(), X))
+    kappa = np.linalg.norm(X, axis=0) * np.linalg.norm(Y, axis=0) / np.maximum(den, 1e-300)
+    B2 = an.scaled.B @ red.W2
+    amp = 1.0 + float(np.linalg.norm(B2, 2) * np.linalg.norm(np.linalg.solve(red.M2, red.C2), 2))
+    n = an.scaled.nstates
+    rA, _, _, nTi = an.work.residual_norms
+    back = gamma(4 * N) * nAr + amp * (gamma(n + 2 * red.null_dim) * norm_bound(an.scaled.A) + nTi * rA / an.scaling.c)
+    bnd = np.where(den > 0, kappa * back, np.inf)
+    worst = None
+    rho = max(float(np.max(np.abs(zz))), float(np.max(np.abs(an.work.eigenvalues))) / an.scaling.c)
+    for zi, bi in zip(zz, bnd):
+        on_axis = (decide(-zi.real, htol * rho, bi).holds is False
+                   and decide(zi.real, htol * rho, bi).holds is not True)
+        if on_axis and (worst is None or zi.real > worst[0].real):
+            worst = (zi, bi)
+    if worst is None:
+        return True
+    zi, bi = worst
+    an.holds = None if zeroed else False
+    an.reason = "zero_not_in_open_lhp"
+    sc = an.scaling.c
+    an.evidence.update({"zero_real": float(zi.real * sc), "zero_imag": float(zi.imag * sc),
+                        "zero_error_bound": float(bi * sc), "omega": float(abs(zi.imag) * sc)})
+    return False
+
+
+def _limit_conditions(an: _Analysis, split: Any, zeroed: bool) -> bool:
+    """``M2 = C2 B2`` symmetric and positive definite (Markov parameters, decided against their bounds)."""
+    tol = an.tols["tol"]
+    sym = cb_symmetry(an.given, split)
+    an.evidence.update({"cb_asymmetry": sym.value, "cb_asymmetry_error_bound": sym.bound})
+    if sym.holds is False:
+        an.holds = None if zeroed else False
+        an.reason = "cb_not_symmetric"
+        _hf_witness(an)
+        return False
+    if sym.holds is None:
+        an.holds, an.reason = None, "cb_symmetry_undecided"
+        return False
+    pd = cb_definiteness(an.given, split, tol)
+    an.evidence.update(pd.evidence("cb_min_eig"))
+    if pd.holds is False:
+        an.holds = None if zeroed else False
+        an.reason = "cb_not_positive_definite"
+        an.evidence["threshold"] = tol
+        _hf_witness(an)
+        return False
+    if pd.holds is None:
+        an.evidence["cb_undecided"] = True
     return True
 
 

@@ -28,7 +28,7 @@ import scipy.linalg as sla
 from ..systems import symmetrize
 from .analysis import _EPS, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
-from .sweep import _scan, _strict_violation
+from .sweep import _pr_violation, _scan, _strict_violation
 
 __all__ = [
     "hamiltonian_matrix",
@@ -88,8 +88,8 @@ def _quasi_triangular_eigvals(T: np.ndarray) -> np.ndarray:
     return out
 
 
-def _spr_analysis(sys: Any, tols: Mapping[str, Any], want_schur: bool) -> _Analysis:
-    an = _setup(sys, True, tols)
+def _spr_analysis(sys: Any, tols: Mapping[str, Any], want_schur: bool, work: Any = None) -> _Analysis:
+    an = _setup(sys, True, tols, work)
     if not _spr_necessary(an):
         return an
     t = an.tols
@@ -106,7 +106,6 @@ def _spr_analysis(sys: Any, tols: Mapping[str, Any], want_schur: bool) -> _Analy
             for zz in z[sel]:
                 cands.append((abs(float(zz.imag)), max(10 * abs(float(zz.real)), 1e-6 * abs(zz), 1e-9),
                               "zero_of_G"))
-            an.evidence["zeros_max_real"] = float(np.max(z.real)) if z.size else -np.inf
         H = hamiltonian_matrix(red.A_r, red.B_r, red.C_r, red.D_r)
         an.ham = H
         hn = float(np.linalg.norm(H, 1))
@@ -140,8 +139,8 @@ def _spr_analysis(sys: Any, tols: Mapping[str, Any], want_schur: bool) -> _Analy
     return an
 
 
-def _pr_analysis(sys: Any, tols: Mapping[str, Any]) -> _Analysis:
-    an = _setup(sys, False, tols)
+def _pr_analysis(sys: Any, tols: Mapping[str, Any], work: Any = None) -> _Analysis:
+    an = _setup(sys, False, tols, work)
     if not _pr_necessary(an):
         return an
     t = an.tols
@@ -180,10 +179,7 @@ def _pr_analysis(sys: Any, tols: Mapping[str, Any]) -> _Analysis:
     rmin, wmin, lmin, src, nev = _scan(an, cands, np.logspace(-4, 4, 41))
     an.evidence["evaluations"] = nev
     if rmin < -tol:
-        an.holds = False
-        an.reason = "hermitian_part_negative"
-        an.evidence.update(an.witness(wmin, rmin, src))
-        an.evidence.update({"source": src, "threshold": -tol})
+        _pr_violation(an, wmin, rmin, src, tol)
         return an
     an.holds, an.reason = True, "pr"
     an.evidence.update({"min_rho": rmin, "omega_min_rho": float(sc.omega_to_original(wmin))})

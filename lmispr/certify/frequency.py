@@ -7,9 +7,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = [
-    "FrequencyEvaluator",
-]
+__all__ = ["FrequencyEvaluator", "bounded_response", "hermitian_margin"]
 
 
 def _ztrsv(M: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -95,66 +93,83 @@ class FrequencyEvaluator:
             self._schur = (T, Z.conj().T @ self.B, self.C @ Z)
         return self._schur
 
-    def evaluate(self, w: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``G(j w)`` (shape ``(len(w), p, m)``) and a magnitude per frequency.
+    def _solutions(self, w: np.ndarray):
+        """Yield ``(i, X, Cx)`` with ``X = (j w_i I - A_x)^-1 B_x`` and ``Cx X = C (j w_i I - A)^-1 B``.
 
-        The magnitude ``||C||_2 ||(j w I - A)^-1 B||_F + ||D||_2`` bounds the
-        size of the terms that were summed, so ``eps`` times it bounds the
-        rounding error of the computed ``G(j w)``.
+        ``X`` is None where ``j w_i`` is an eigenvalue of ``A``. The
+        coordinates ``x`` are the given ones (dense solves), the Hessenberg
+        ones or the complex Schur ones, as described in the class docstring.
         """
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        p, m = self.D.shape
-        out = np.empty((w.size, p, m), dtype=complex)
-        mag = np.full(w.size, float(np.linalg.norm(self.D, 2)) if self.D.size else 0.0)
-        if self.n == 0:
-            out[:] = self.D
-            return out, mag
-        if self._schur is None and w.size <= self._budget and self.n <= 64:
+        n, m = self.n, self.B.shape[1]
+        if self._schur is None and w.size <= self._budget and n <= 64:
             self._budget -= w.size
-            eye = np.eye(self.n)
-            nC = float(np.linalg.norm(self.C, 2))
+            eye = np.eye(n)
             for i, wi in enumerate(w):
                 try:
-                    X = np.linalg.solve(1j * wi * eye - self.A, self.B)
+                    yield i, np.linalg.solve(1j * wi * eye - self.A, self.B), self.C
                 except np.linalg.LinAlgError:     # j w is an eigenvalue of A
-                    out[i], mag[i] = np.nan, np.inf
-                    continue
-                out[i] = self.C @ X + self.D
-                mag[i] += nC * float(np.linalg.norm(X))
-            return out, mag
-        if self._schur is None and self.n > 64 and w.size <= self._hbudget:
+                    yield i, None, self.C
+            return
+        if self._schur is None and n > 64 and w.size <= self._hbudget:
             # a few evaluations of a large system: Hessenberg form, O(n^2 m) per frequency
             self._hbudget -= w.size
             if self._hess is None:
                 Hh, Q = sla.hessenberg(self.A, calc_q=True)
                 self._hess = (Hh, Q.T @ self.B, self.C @ Q)
             Hh, Bh, Ch = self._hess
-            nC = float(np.linalg.norm(Ch, 2))
             for i, wi in enumerate(w):
-                X = _hessenberg_solve(Hh, 1j * wi, Bh)
-                if X is None:
-                    out[i], mag[i] = np.nan, np.inf
-                    continue
-                out[i] = Ch @ X + self.D
-                mag[i] += nC * float(np.linalg.norm(X))
-            return out, mag
+                yield i, _hessenberg_solve(Hh, 1j * wi, Bh), Ch
+            return
         T, Bt, Ct = self._ensure_schur()
-        nC = float(np.linalg.norm(Ct, 2))
-        idx = np.diag_indices(self.n)
+        idx = np.diag_indices(n)
         negT = np.asfortranarray(-T)
-        X = np.empty_like(Bt)
         for i, wi in enumerate(w):
             M = negT.copy(order="F")
             M[idx] += 1j * wi
             if np.any(M[idx] == 0):               # j w is an eigenvalue of A
-                out[i], mag[i] = np.nan, np.inf
+                yield i, None, Ct
                 continue
             # level-2 BLAS, one column at a time: the level-3 triangular solve of some
             # threaded BLAS builds has a large fixed cost per call
+            X = np.empty_like(Bt)
             for j in range(m):
                 X[:, j] = _ztrsv(M, Bt[:, j])
-            out[i] = Ct @ X + self.D
-            mag[i] += nC * float(np.linalg.norm(X))
+            yield i, X, Ct
+
+    def evaluate(self, w: Any, elementwise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``G(j w)`` (shape ``(len(w), p, m)``) and the magnitude of its summed terms.
+
+        The magnitude is ``||C||_2 ||(j w I - A)^-1 B||_F + ||D||_2`` per
+        frequency, or, with ``elementwise``, the matrix ``|C| |X| + |D|``
+        (``X = (j w I - A)^-1 B`` in the evaluation coordinates) of shape
+        ``(len(w), p, m)``; ``eps`` times it bounds the rounding error of the
+        final product, and for a normal ``A`` (as in the working realization)
+        of the whole evaluation up to a factor of order ``n``.
+        """
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        p, m = self.D.shape
+        out = np.empty((w.size, p, m), dtype=complex)
+        absD = np.abs(self.D)
+        if elementwise:
+            mag = np.broadcast_to(absD, (w.size, p, m)).copy()
+        else:
+            mag = np.full(w.size, float(np.linalg.norm(self.D, 2)) if self.D.size else 0.0)
+        if self.n == 0:
+            out[:] = self.D
+            return out, mag
+        nC: dict[int, float] = {}
+        for i, X, Cx in self._solutions(w):
+            if X is None:
+                out[i], mag[i] = np.nan, np.inf
+                continue
+            out[i] = Cx @ X + self.D
+            if elementwise:
+                mag[i] += np.abs(Cx) @ np.abs(X)
+            else:
+                key = id(Cx)
+                if key not in nC:
+                    nC[key] = float(np.linalg.norm(Cx, 2))
+                mag[i] += nC[key] * float(np.linalg.norm(X))
         return out, mag
 
     def __call__(self, w: Any) -> np.ndarray:
@@ -180,3 +195,101 @@ class FrequencyEvaluator:
         gain = np.linalg.norm(G, ord=2, axis=(1, 2))
         lam[bad], gain[bad] = np.nan, np.nan
         return lam, gain, mag
+
+    def channel_margin(self, w: Any, floor: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The per-channel Hermitian-part margin of ``G`` at the frequencies ``w``.
+
+        With ``Mag = |C| |X| + |D|`` (see :meth:`evaluate`), the channel scales
+        ``c_i = max(sum_j Mag_ij, sum_j Mag_ji)`` and ``S = diag(c)^-1/2``, it
+        returns ``(rho, lam, mu, nmag)``: ``lam = lambda_min(S (G + G^H) S)``,
+        ``nmag`` the bound :func:`~lmispr.certify.decisions.norm_bound` of
+        ``S Mag S`` (the scale of the rounding error of ``lam``: about
+        ``n eps nmag``), ``mu = max(||S G S||_2, floor * nmag)`` and
+        ``rho = lam / (2 mu)``. The congruence by ``S`` keeps the inertia and
+        puts every channel at its own scale; for a scalar ``g`` it is 1, and
+        ``rho = Re g / max(|g|, floor * mag)`` (``cos(arg g)`` away from
+        zeros). NaN at poles on the imaginary axis.
+        """
+        G, Mag = self.evaluate(w, elementwise=True)
+        bad = ~np.all(np.isfinite(G), axis=(1, 2)) | ~np.all(np.isfinite(Mag), axis=(1, 2))
+        G[bad], Mag[bad] = 0.0, 1.0
+        c = np.maximum(Mag.sum(axis=2), Mag.sum(axis=1))
+        sc = 1.0 / np.sqrt(np.where(c > 0, c, 1.0))
+        S2 = sc[:, :, None] * sc[:, None, :]
+        Gs = S2 * G
+        Ms = S2 * Mag
+        H = Gs + np.conj(np.swapaxes(Gs, 1, 2))
+        lam = np.linalg.eigvalsh(H)[:, 0]
+        nmag = np.sqrt(Ms.sum(axis=1).max(axis=1) * Ms.sum(axis=2).max(axis=1))
+        gain = np.linalg.norm(Gs, ord=2, axis=(1, 2))
+        mu = np.maximum(np.maximum(gain, floor * nmag), 1e-300)
+        rho = lam / (2.0 * mu)
+        for x in (rho, lam, mu, nmag):
+            x[bad] = np.nan
+        return rho, lam, mu, nmag
+
+
+def bounded_response(A: Any, B: Any, C: Any, D: Any, s: complex, solutions: bool = False) -> tuple:
+    """``G(s)`` by dense solves, the magnitude of its terms, and an elementwise bound on its error.
+
+    ``X = (s I - A)^-1 B`` and ``Y^H = C (s I - A)^-1`` are computed by LU
+    with partial pivoting; the bound is
+    ``gamma_(n+1) (|C| |X| + |D|) + gamma_(4n) ||s I - A|| ||y_i|| ||x_j||``:
+    the rounding of the products, plus the backward error of the solve
+    (assuming the modest growth factor of partial pivoting) seen through the
+    left and right solutions (first order). Independent of
+    :class:`FrequencyEvaluator`. With ``solutions``, ``X`` and ``Y`` are
+    returned as well.
+
+    Examples
+    --------
+    >>> G, Mag, E = bounded_response([[-1.0]], [[1.0]], [[1.0]], [[0.0]], 1j)
+    >>> complex(G[0, 0]), bool(E[0, 0] < 1e-15)
+    ((0.5-0.5j), True)
+    """
+    from .decisions import gamma, norm_bound
+
+    A, B, C, D = (np.asarray(X, dtype=float) for X in (A, B, C, D))
+    n = A.shape[0]
+    if n == 0:
+        out = (D.astype(complex), np.abs(D), gamma(1) * np.abs(D))
+        return out + (np.zeros((0, B.shape[1])), np.zeros((0, C.shape[0]))) if solutions else out
+    M = s * np.eye(n) - A
+    lu = sla.lu_factor(M, check_finite=True)
+    X = sla.lu_solve(lu, B.astype(complex))
+    Y = sla.lu_solve(lu, C.T.astype(complex), trans=2)        # M^H Y = C^H
+    G = C @ X + D
+    Mag = np.abs(C) @ np.abs(X) + np.abs(D)
+    E = gamma(n + 1) * Mag + gamma(4 * n) * norm_bound(M) * np.outer(np.linalg.norm(Y, axis=0),
+                                                                     np.linalg.norm(X, axis=0))
+    return (G, Mag, E, X, Y) if solutions else (G, Mag, E)
+
+
+def hermitian_margin(G: np.ndarray, Mag: np.ndarray, E: np.ndarray, floor: float = 1e-6) -> dict[str, float]:
+    """The channel-scaled margin of ``G + G^H`` and its error bound (see :meth:`FrequencyEvaluator.channel_margin`).
+
+    Returns ``lam`` (``lambda_min(S (G + G^H) S)``), ``bound`` (a bound on
+    its error from the elementwise bound ``E`` of ``G``), ``mu``
+    (``max(||S G S||, floor nmag)``), ``nmag`` (``||S Mag S||``) and ``rho``
+    (``lam / (2 mu)``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = hermitian_margin(np.array([[1.0 + 1j]]), np.array([[1.5]]), np.array([[1e-16]]))
+    >>> round(m["lam"], 6), round(m["rho"], 6)
+    (1.333333, 0.707107)
+    """
+    from .decisions import norm_bound, sym_eig_bound
+
+    c = np.maximum(Mag.sum(axis=1), Mag.sum(axis=0))
+    sc = 1.0 / np.sqrt(np.where(c > 0, c, 1.0))
+    S2 = sc[:, None] * sc[None, :]
+    Hs = S2 * (G + G.conj().T)
+    Hs = 0.5 * (Hs + Hs.conj().T)
+    lam = float(np.linalg.eigvalsh(Hs)[0])
+    Es = S2 * (E + E.T)
+    bound = sym_eig_bound(np.abs(Hs), Es)
+    nmag = norm_bound(S2 * Mag)
+    mu = max(float(np.linalg.norm(S2 * G, 2)), floor * nmag, 1e-300)
+    return {"lam": lam, "bound": bound, "mu": mu, "nmag": nmag, "rho": lam / (2.0 * mu)}

@@ -110,10 +110,12 @@ def _pow2(x: float) -> float:
     return float(np.exp2(np.round(np.log2(x)))) if x > 0 and np.isfinite(x) else 1.0
 
 
-def scale_realization(sys: StateSpaceData) -> tuple[StateSpaceData, RealizationScaling]:
+def scale_realization(sys: StateSpaceData, balance: bool = True) -> tuple[StateSpaceData, RealizationScaling]:
     """Balance and normalise a realization with exact power-of-two factors.
 
-    The state is balanced with :func:`balance_realization`, the frequency is
+    The state is balanced with :func:`balance_realization` (unless
+    ``balance`` is False, as for the modal working realization, whose blocks
+    are balanced already and would lose their normal form), the frequency is
     scaled so that ``||A_s||`` is about one (measured by
     ``sqrt(||A_s||_1 ||A_s||_inf)``), and the inputs and outputs are
     scaled so that ``||B_s||_2`` and ``||C_s||_2`` are both about one. Every
@@ -134,7 +136,7 @@ def scale_realization(sys: StateSpaceData) -> tuple[StateSpaceData, RealizationS
     n = A.shape[0]
     if n == 0:
         return sys, RealizationScaling(np.ones(0), 1.0, 1.0, 1.0)
-    Ab, Bb, Cb, t = balance_realization(A, B, C)
+    Ab, Bb, Cb, t = balance_realization(A, B, C) if balance else (A, B, C, np.ones(n))
     aAb = np.abs(Ab)
     na = float(np.sqrt(aAb.sum(axis=0).max() * aAb.sum(axis=1).max()))   # >= ||Ab||_2, O(n^2)
     c = float(np.exp2(2 * np.round(np.log2(na) / 2))) if na > 0 else 1.0

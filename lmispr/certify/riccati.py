@@ -19,12 +19,13 @@ import scipy.linalg as sla
 
 from ..systems import symmetrize
 from .analysis import AxisTest, _Analysis, _result
-from .exact import _pr_analysis, _spr_analysis
+from .exact import _spr_analysis
 from .reduction import feedthrough_split, symmetric_correction
 
 __all__ = [
     "spr_riccati",
-    "pr_riccati",
+    "strict_working_certificate",
+    "certificate_to_given",
 ]
 
 
@@ -84,7 +85,7 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
 
 
 def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:
-    """Map a scaled certificate back and polish the equality ``(P B - C') W2 = 0``."""
+    """Map a scaled certificate to the working realization and polish ``(P B - C') W2 = 0`` there."""
     P = an.scaling.P_to_original(Ps)
     if null_dim and P.size:
         d = an.data
@@ -92,12 +93,36 @@ def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:
     return P
 
 
+def strict_working_certificate(an: _Analysis) -> tuple[np.ndarray | None, str]:
+    """The strict KYP matrix of the working realization ``an.data`` (after a strict test that holds).
+
+    Returns ``(P_w, message)``; ``P_w`` is None when the construction fails.
+    """
+    if an.data.nstates == 0:
+        return np.zeros((0, 0)), "static"
+    Pr, msg = _riccati_Pr(an)
+    if Pr is None:
+        return None, msg
+    return _finish_P(an, an.reduction.lift(Pr), an.null_dim), msg
+
+
+def certificate_to_given(an: _Analysis, P_w: np.ndarray) -> np.ndarray:
+    """``T^-T P_w T^-1``, polished so that ``(P B - C') W2 = 0`` holds in the given coordinates too."""
+    P = an.work.P_to_given(P_w)
+    if an.null_dim and P.size and not an.work.identity:
+        g = an.given
+        P = symmetric_correction(P, g.B, g.C, feedthrough_split(g.D, an.null_dim).W2)
+    return P
+
+
 def spr_riccati(sys: Any, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
     """Exact SPR test and, when it holds, a KYP certificate from a Riccati equation.
 
-    The certificate is for the realization passed in (after
-    :func:`lmispr.systems.as_statespace_data`); it is *not* checked here
-    (use :func:`lmispr.certify.check.check_kyp_certificate`, or
+    The Riccati equation is solved on the working realization
+    (:mod:`lmispr.certify.working`) and the certificate mapped to the
+    realization passed in (after :func:`lmispr.systems.as_statespace_data`);
+    it is *not* checked here (use
+    :func:`lmispr.certify.check.check_kyp_certificate`, or
     :func:`lmispr.certify.certify_spr`, which checks it). ``P`` is None when
     the test does not hold or the construction fails; the reason is then in
     ``evidence["riccati"]``.
@@ -113,56 +138,8 @@ def spr_riccati(sys: Any, **tolerances: float) -> tuple[AxisTest, np.ndarray | N
     an = _spr_analysis(sys, tolerances, want_schur=True)
     P = None
     if an.holds is True:
-        if an.data.nstates == 0:
-            P = np.zeros((0, 0))
-            an.evidence["riccati"] = "static"
-        else:
-            Pr, msg = _riccati_Pr(an)
-            an.evidence["riccati"] = msg
-            if Pr is not None:
-                P = _finish_P(an, an.reduction.lift(Pr), an.null_dim)
-    return _result(an, t0), P
-
-
-def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
-    """Exact PR test and, when it holds for a Hurwitz ``A``, a non-strict certificate.
-
-    When ``G`` is SPR the strict certificate of :func:`spr_riccati` is used.
-    Otherwise the strict certificate of ``G + delta I`` (``delta`` relative
-    to the gain of ``G``; SPR whenever ``G`` is PR and ``A`` is Hurwitz)
-    satisfies the non-strict KYP inequality of ``G`` up to ``2 delta``, within
-    the default ``pr_rtol`` of :func:`lmispr.certify.check.check_kyp_certificate`.
-    ``P`` is None when this fails (for example for weak SPR systems with
-    ``D = 0``, where the regularised Riccati equation is too ill-conditioned);
-    use the LMI then.
-
-    Examples
-    --------
-    >>> from lmispr.certify.riccati import pr_riccati
-    >>> res, P = pr_riccati(([[-1.0]], [[1.0]], [[1.0]], [[0.5]]))
-    >>> res.holds, P is not None
-    (True, True)
-    """
-    t0 = time.perf_counter()
-    an = _pr_analysis(sys, tolerances)
-    P = None
-    if an.holds is True:
-        tols = dict(an.tols)
-        s_res, s_P = spr_riccati(an.data, **tols)
-        if s_res.holds is True and s_P is not None:
-            an.evidence["riccati"] = "strict"
-            P = s_P
-        elif an.null_dim:
-            an.evidence["riccati"] = "not attempted: D + D' is singular (use the LMI)"
-        elif an.data.nstates:
-            sc = an.scaling
-            d = an.data
-            dlt = delta * an.gref / sc.g ** 2
-            shifted = (d.A, d.B, d.C, d.D + dlt * np.eye(d.ninputs))
-            r2, P2 = spr_riccati(shifted, **tols)
-            an.evidence["riccati"] = f"regularised (delta = {dlt:.3g}): {r2.evidence.get('riccati', r2.reason)}"
-            if r2.holds is True and P2 is not None:
-                P = P2
-        else:
-            P = np.zeros((0, 0))
+        P_w, msg = strict_working_certificate(an)
+        an.evidence["riccati"] = msg
+        if P_w is not None:
+            P = certificate_to_given(an, P_w)
     return _result(an, t0), P

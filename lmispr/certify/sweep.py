@@ -24,9 +24,10 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..systems import as_real_number, as_real_vector, as_statespace_data
-from .analysis import _RHO_FLOOR, _RHO_RESOLVED, AxisTest, _Analysis, _result, _setup
+from .analysis import _RHO_FLOOR, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
-from .frequency import FrequencyEvaluator
+from .decisions import decide
+from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin
 from .realization import scale_realization
 
 __all__ = [
@@ -136,27 +137,82 @@ def _scan(an: _Analysis, candidates: list[tuple[float, float, str]], grid: np.nd
     return best + (nev,)
 
 
+def frequency_decision(an: _Analysis, w_s: float, src: str = "") -> dict[str, float]:
+    """The Hermitian-part margin at ``w_s`` (scaled units) by dense solves, with its error bound.
+
+    On ``G`` (the working realization, with the bound of
+    :func:`~lmispr.certify.frequency.bounded_response` plus the similarity
+    term of :meth:`WorkingRealization.transfer_bound`, so that it is a
+    statement about the given system), or on the reduced system ``K`` when
+    that is the decision metric (its bound amplified by
+    ``1 + ||B2|| ||M2^-1 C2||``, the growth of rounding in forming ``K``).
+    Returns the numbers of :func:`~lmispr.certify.frequency.hermitian_margin`
+    and ``metric``.
+    """
+    reduced = an.ev_r is not None and src != "zero_of_G"
+    if reduced:
+        red = an.reduction
+        G, Mag, E = bounded_response(red.A_r, red.B_r, red.C_r, red.D_r, 1j * w_s)
+        B2 = an.scaled.B @ red.W2
+        E = E * (1.0 + float(np.linalg.norm(B2, 2) * np.linalg.norm(np.linalg.solve(red.M2, red.C2), 2)))
+    else:
+        W = an.data
+        w = float(an.scaling.omega_to_original(w_s))
+        G, Mag, E, X, Y = bounded_response(W.A, W.B, W.C, W.D, 1j * w, solutions=True)
+        E = E + an.work.transfer_bound(X, Y)
+    out = hermitian_margin(G, Mag, E, _RHO_FLOOR)
+    out["metric"] = "reduced" if reduced else "G"
+    return out
+
+
 def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
     """Set the verdict of a strict test whose (reduced) ``rho`` at ``w_s`` is at most ``tol``.
 
-    REFUTED (``hermitian_part_not_positive_definite``) unless ``G``'s own
-    Hermitian part there has ``lambda_min`` above :data:`_RHO_RESOLVED`
-    times the rounding scale of its evaluation; then it is undecided
-    (``hermitian_part_margin_below_tol``): ``G(jw) + G(jw)^H`` is positive
-    definite there, only by less than the tolerance.
+    The margin there is recomputed by :func:`frequency_decision` and decided
+    against ``2 tol ||S Mag S||`` (the tolerance times the magnitude of the
+    summed terms) and its error bound (:func:`~lmispr.certify.decisions.decide`):
+    a decided violation REFUTES (``hermitian_part_not_positive_definite``);
+    otherwise the test is undecided (``hermitian_part_margin_below_tol``):
+    ``G(jw) + G(jw)^H`` is then positive definite beyond rounding, or the
+    bound swamps the margin, and the certificate decides.
     """
     wit = an.witness(w_s, rho, src)
     an.evidence.update(wit)
     an.evidence.update({"source": source or src, "threshold": tol})
-    # Resolvable: lambda_min of G's own Hermitian part above the rounding level of its evaluation,
-    # _RHO_RESOLVED times the magnitude of the summed terms C (jw - A)^-1 B + D (not of G itself,
-    # which can cancel to zero, as at a zero of G on the axis).
-    lam, gain, mag = an.ev.lambda_min_and_gain(np.array([w_s]))
-    if float(lam[0]) > _RHO_RESOLVED * max(float(mag[0]), float(gain[0])):
-        an.holds, an.reason = None, "hermitian_part_margin_below_tol"
-        an.evidence["resolution"] = _RHO_RESOLVED
-    else:
+    m = frequency_decision(an, w_s, src)
+    d = decide(m["lam"], 2.0 * tol * m["nmag"], m["bound"])
+    if d.holds is not False and m["metric"] == "reduced":
+        # the reduced system has a pole where G has a zero: G's own Hermitian part may still decide
+        m2 = frequency_decision(an, w_s, "zero_of_G")
+        d2 = decide(m2["lam"], 2.0 * tol * m2["nmag"], m2["bound"])
+        if d2.holds is False:
+            m, d = m2, d2
+            an.evidence["metric"] = "G"
+    an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
+                        "lambda_scaled_threshold": d.threshold})
+    if d.holds is False:
         an.holds, an.reason = False, "hermitian_part_not_positive_definite"
+    else:
+        an.holds, an.reason = None, "hermitian_part_margin_below_tol"
+
+
+def _pr_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
+    """Set the verdict of a non-strict test whose ``rho`` at ``w_s`` is below ``-tol``.
+
+    REFUTED (``hermitian_part_negative``) when the recomputed margin is
+    decidedly below ``-2 tol mu`` (see :func:`frequency_decision`), else
+    undecided (``hermitian_part_undecided``).
+    """
+    an.evidence.update(an.witness(w_s, rho, src))
+    an.evidence.update({"source": source or src, "threshold": -tol})
+    m = frequency_decision(an, w_s, src)
+    d = decide(m["lam"], -2.0 * tol * m["mu"], m["bound"])
+    an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
+                        "lambda_scaled_threshold": d.threshold})
+    if d.holds is False:
+        an.holds, an.reason = False, "hermitian_part_negative"
+    else:
+        an.holds, an.reason = None, "hermitian_part_undecided"
 
 
 def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **tolerances: float) -> AxisTest:
@@ -199,10 +255,7 @@ def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **
     if viol and strict:
         _strict_violation(an, wmin, rmin, src, tol, source)
     elif viol:
-        an.holds = False
-        an.reason = "hermitian_part_negative"
-        an.evidence.update(an.witness(wmin, rmin, src))
-        an.evidence.update({"source": source, "threshold": -tol})
+        _pr_violation(an, wmin, rmin, src, tol, source)
     else:
         an.holds = None
         an.reason = "no_violation_found"

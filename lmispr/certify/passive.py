@@ -1,0 +1,238 @@
+"""Non-strict (PR) KYP certificates without semidefinite programming, including lossless and marginal cases.
+
+A PR certificate is ``P > 0`` with ``(P B - C') W2 = 0`` and the compressed
+KYP matrix ``<= 0`` (:mod:`lmispr.certify.reduction`). It is built on the
+modal working realization (:mod:`lmispr.certify.working`), where ``A_w`` is
+block diagonal, in three steps:
+
+1. **The lossless part.** The eigenvalues that are not decidedly stable
+   (:mod:`lmispr.certify.decisions`; a non-strict test has refuted the
+   decidedly unstable ones already) form a block ``A_0`` with no coupling to
+   the rest, so ``G = G_0 + G_1`` with ``G_0`` lossless and ``G_1`` Hurwitz.
+   ``G`` is PR exactly when ``G_0`` and ``G_1`` are (``G_0 + G_0^H = 0`` on
+   the axis). ``P_0`` solves the linear equations ``A_0' P_0 + P_0 A_0 = 0``,
+   ``P_0 B_0 = C_0'`` (least squares per cluster of equal eigenvalues, after
+   which the residuals and ``P_0 > 0`` are required), and
+   ``P = blkdiag(P_0, P_1)``: a collocated undamped structure is PR with
+   ``P_0`` its energy matrix.
+2. **The Hurwitz part, ``D + D'`` nonsingular.** The strict Riccati
+   certificate of :mod:`lmispr.certify.riccati` when ``G_1`` is SPR, else the
+   strict certificate of ``G_1 + delta I`` (SPR whenever ``G_1`` is PR), which
+   satisfies the non-strict inequality of ``G_1`` up to ``2 delta``: within the
+   ``pr_rtol`` of :func:`~lmispr.certify.check.check_kyp_certificate`.
+3. **The Hurwitz part, ``D + D'`` singular** (for example ``D = 0``). With
+   ``M2 = C2 B2`` symmetric positive definite, the exact reduction of
+   :mod:`lmispr.certify.reduction` gives a system ``K`` of order ``n - k``
+   whose KYP matrix is congruent to that of ``G_1``; the zeros of ``G_1`` are
+   the poles of ``K``, so a zero on the imaginary axis (a mass-spring chain's
+   zero at DC) is a lossless pole of ``K``. ``K`` is certified by steps 1 to 3
+   on its own modal working realization, and its ``P_r`` lifts to ``P_1``.
+
+When a step does not apply (a defective marginal eigenvalue, ``M2`` not
+decidedly definite, a failed Riccati solution), no certificate is returned
+and the caller falls back to the LMI.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..systems import StateSpaceData, symmetrize
+from .analysis import AxisTest, _result
+from .decisions import decide
+from .exact import _pr_analysis, _spr_analysis
+from .markov import cb_definiteness, cb_symmetry
+from .reduction import feedthrough_split, spr_reduction, symmetric_correction
+from .riccati import certificate_to_given, strict_working_certificate
+from .working import WorkingRealization, working_realization
+
+__all__ = ["lossless_certificate", "pr_working_certificate", "pr_riccati"]
+
+#: Recursion depth of step 3 (``K`` of ``K`` ...).
+_MAX_DEPTH = 3
+
+
+def _clusters(lam: np.ndarray, scale: float) -> list[np.ndarray]:
+    """Group states whose eigenvalues (imaginary parts) agree to ``1e-8`` relative."""
+    key = np.abs(lam.imag)
+    order = np.argsort(key, kind="stable")
+    groups: list[list[int]] = []
+    for i in order:
+        if groups and abs(key[i] - key[groups[-1][-1]]) <= 1e-8 * max(key[i], scale):
+            groups[-1].append(int(i))
+        else:
+            groups.append([int(i)])
+    return [np.array(g) for g in groups]
+
+
+def _sym_basis(k: int) -> list[np.ndarray]:
+    out = []
+    for i in range(k):
+        for j in range(i, k):
+            E = np.zeros((k, k))
+            E[i, j] = E[j, i] = 1.0
+            out.append(E)
+    return out
+
+
+def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: float = 1e-8
+                         ) -> tuple[np.ndarray | None, dict[str, float]]:
+    """``P_0 > 0`` with ``A_0' P_0 + P_0 A_0 = 0`` and ``P_0 B_0 = C_0'`` for a block-diagonal lossless ``A_0``.
+
+    ``eigenvalues`` are those of ``A_0`` per state (the working
+    realization's). The equations are solved by least squares on each cluster
+    of equal eigenvalues (the blocks of different eigenvalues of ``P_0`` vanish);
+    ``P_0`` is returned when both relative residuals are below ``rtol`` and
+    every cluster's ``P`` is positive definite, else None. The second value
+    holds the residuals.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A0 = np.array([[0.0, 2.0], [-2.0, 0.0]])
+    >>> P0, res = lossless_certificate(A0, [[0.0], [3.0]], [[0.0, 3.0]], [2j, -2j])
+    >>> P0.round(12).tolist()
+    [[1.0, 0.0], [0.0, 1.0]]
+    """
+    A0, B0, C0 = (np.asarray(X, dtype=float) for X in (A0, B0, C0))
+    lam = np.asarray(eigenvalues, dtype=complex)
+    n, m = B0.shape
+    P0 = np.zeros((n, n))
+    worst = {"lyapunov_residual": 0.0, "PB_residual": 0.0}
+    scale = max(float(np.max(np.abs(lam))) if lam.size else 0.0, 1e-300)
+    for idx in _clusters(lam, scale):
+        k = idx.size
+        if k > 40:
+            return None, {"cluster_size": float(k)}
+        Ac, Bc, Cc = A0[np.ix_(idx, idx)], B0[idx], C0[:, idx]
+        nA = max(float(np.linalg.norm(Ac)), 1e-300)
+        nB = max(float(np.linalg.norm(Bc)), 1e-300)
+        basis = _sym_basis(k)
+        Mop = np.column_stack([np.concatenate([((Ac.T @ E + E @ Ac) / nA).ravel(), ((E @ Bc) / nB).ravel()])
+                               for E in basis])
+        rhs = np.concatenate([np.zeros(k * k), (Cc.T / nB).ravel()])
+        sol = np.linalg.lstsq(Mop, rhs, rcond=None)[0]
+        Pc = sum(x * E for x, E in zip(sol, basis))
+        # the solutions form an affine set: move along the projection of I onto its directions
+        _, sv, Vt = np.linalg.svd(Mop)
+        null = Vt[int(np.sum(sv > 1e-10 * max(float(sv[0]) if sv.size else 0.0, 1e-300))):]
+        if null.shape[0] and np.linalg.eigvalsh(symmetrize(Pc))[0] <= 0:
+            eye_c = np.array([np.trace(E) for E in basis])
+            N = sum(x * E for x, E in zip(null.T @ (null @ eye_c), basis))
+            scale_n = max(float(np.linalg.norm(Pc)), 1.0) / max(float(np.linalg.norm(N)), 1e-300)
+            for t in (1e-3, 1e-1, 1.0, 10.0, 1e3):
+                if np.linalg.eigvalsh(symmetrize(Pc + t * scale_n * N))[0] > 0:
+                    Pc = Pc + t * scale_n * N
+                    break
+        nP = max(float(np.linalg.norm(Pc)), 1e-300)
+        lyap = float(np.linalg.norm(Ac.T @ Pc + Pc @ Ac)) / max(nA * nP, 1e-300)
+        pb = float(np.linalg.norm(Pc @ Bc - Cc.T)) / max(float(np.linalg.norm(Cc)), 1e-300)
+        worst["lyapunov_residual"] = max(worst["lyapunov_residual"], lyap)
+        worst["PB_residual"] = max(worst["PB_residual"], pb)
+        ev = np.linalg.eigvalsh(symmetrize(Pc))
+        if not (lyap <= rtol and pb <= rtol and ev[0] > 1e-12 * max(ev[-1], 1e-300)):
+            return None, worst
+        P0[np.ix_(idx, idx)] = symmetrize(Pc)
+    return P0, worst
+
+
+def _hurwitz_pr(sys: StateSpaceData, work: WorkingRealization, tols: dict[str, float], delta: float,
+                depth: int) -> tuple[np.ndarray | None, str, AxisTest | None]:
+    """Steps 2 and 3 for a Hurwitz realization ``sys`` with working realization ``work`` (``T = I``)."""
+    an = _spr_analysis(sys, tols, want_schur=True, work=work)
+    if an.holds is True:
+        P, msg = strict_working_certificate(an)
+        if P is not None:
+            return P, "strict", None
+    k = feedthrough_split(sys.D, tol=tols["feedthrough_tol"], scale=an.gref / an.scaling.g ** 2).null_dim
+    if k == 0:
+        dlt = delta * an.gref / an.scaling.g ** 2
+        shifted = StateSpaceData(sys.A, sys.B, sys.C, sys.D + dlt * np.eye(sys.ninputs))
+        an2 = _spr_analysis(shifted, tols, want_schur=True, work=work.restrict(shifted))
+        if an2.holds is not True:
+            return None, f"regularised (delta = {dlt:.3g}): {an2.reason}", (an2 if an2.holds is False else None)
+        P, msg = strict_working_certificate(an2)
+        return P, f"regularised (delta = {dlt:.3g}): {msg}", None
+    split = feedthrough_split(sys.D, k)
+    if cb_symmetry(sys, split).holds is not True or cb_definiteness(sys, split, tols["tol"]).holds is not True:
+        return None, "C2 B2 is not decidedly symmetric positive definite", None
+    if depth >= _MAX_DEPTH:
+        return None, "reduction depth exceeded", None
+    red = spr_reduction(sys.A, sys.B, sys.C, sys.D, k)
+    K = StateSpaceData(red.A_r, red.B_r, red.C_r, red.D_r)
+    wk = working_realization(K)
+    Pr_w, msg, ref = pr_working_certificate(wk, tols, delta, depth + 1)
+    if Pr_w is None:
+        return None, f"reduced: {msg}", None
+    P = symmetric_correction(red.lift(wk.P_to_given(Pr_w)), sys.B, sys.C, split.W2)
+    return P, f"reduced: {msg}", None
+
+
+def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], delta: float = 2e-9, depth: int = 0
+                           ) -> tuple[np.ndarray | None, str, AxisTest | None]:
+    """A PR certificate of ``work.system`` (steps 1 to 3 of the module docstring).
+
+    Returns ``(P_w, message, refutation)``: ``P_w`` (None on failure) and, when
+    a sub-test refuted positive realness of the Hurwitz part, its
+    :class:`AxisTest` (a frequency witness that the caller confirms on the
+    whole system).
+    """
+    W = work.system
+    lam, bnd = work.eigenvalues, work.eigenvalue_bounds
+    if W.nstates == 0:
+        return np.zeros((0, 0)), "static", None
+    stable = np.array([decide(-l.real, 0.0, b).holds is True for l, b in zip(lam, bnd)])
+    if np.all(stable):
+        return _hurwitz_pr(W, work.restrict(W), tols, delta, depth)
+    if work.kind != "modal":
+        return None, "marginal eigenvalues need the modal working realization", None
+    ax, hw = np.flatnonzero(~stable), np.flatnonzero(stable)
+    P0, res = lossless_certificate(W.A[np.ix_(ax, ax)], W.B[ax], W.C[:, ax], lam[ax])
+    if P0 is None:
+        return None, f"lossless part: no P0 ({res})", None
+    P = np.zeros((W.nstates, W.nstates))
+    P[np.ix_(ax, ax)] = P0
+    msg = f"lossless part of order {ax.size}"
+    if hw.size:
+        sub = StateSpaceData(W.A[np.ix_(hw, hw)], W.B[hw], W.C[:, hw], W.D)
+        P1, m1, ref = _hurwitz_pr(sub, work.restrict(sub, hw), tols, delta, depth)
+        if P1 is None:
+            return None, f"{msg}; Hurwitz part: {m1}", ref
+        P[np.ix_(hw, hw)] = P1
+        msg += f"; Hurwitz part: {m1}"
+    return P, msg, None
+
+
+def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
+    """Exact PR test and, when it holds, a non-strict certificate (see the module docstring).
+
+    For a Hurwitz ``A`` the exact test of :func:`lmispr.certify.exact.pr_test`
+    decides; for a marginally stable ``A`` the certificate of the lossless
+    split does (``evidence["riccati"]`` says which step built it). ``P`` is
+    for the realization passed in, not checked here, and None when the
+    construction fails (use the LMI then).
+
+    Examples
+    --------
+    >>> from lmispr.certify.passive import pr_riccati
+    >>> res, P = pr_riccati(([[-1.0]], [[1.0]], [[1.0]], [[0.5]]))
+    >>> res.holds, P is not None
+    (True, True)
+    >>> res, P = pr_riccati(([[0.0]], [[1.0]], [[2.0]]))                 # 2/s: lossless
+    >>> res.reason, P.round(12).tolist()
+    ('marginally_stable', [[2.0]])
+    """
+    t0 = time.perf_counter()
+    an = _pr_analysis(sys, tolerances)
+    P = None
+    if an.holds is True or (an.holds is None and an.reason == "marginally_stable"):
+        P_w, msg, _ = pr_working_certificate(an.work, an.tols, delta)
+        an.evidence["riccati"] = msg
+        if P_w is not None:
+            an.null_dim = feedthrough_split(an.given.D, tol=an.tols["feedthrough_tol"],
+                                            scale=an.gref / an.scaling.g ** 2).null_dim
+            P = certificate_to_given(an, P_w)
+    return _result(an, t0), P

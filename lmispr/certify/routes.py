@@ -1,0 +1,205 @@
+"""The certification routes: exact test plus Riccati or invariant-subspace certificate, the LMI, the sweep.
+
+Every route works on the working realization of :mod:`lmispr.certify.working`
+and returns an :class:`Outcome`; :mod:`lmispr.certify.api` turns it into a
+:class:`~lmispr.certify.api.Certificate`. Nothing is CERTIFIED unless the
+certificate passed :func:`~lmispr.certify.check.check_certificate` (the
+KYP check on the working realization and the similarity residuals), and
+nothing is REFUTED unless :func:`~lmispr.certify.check.check_refutation`
+confirms the witness on the system as given.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..systems import StateSpaceData
+from .analysis import AxisTest, _Analysis
+from .check import check_certificate, check_kyp_certificate, check_refutation
+from .conditions import necessary_conditions
+from .exact import _pr_analysis, _spr_analysis
+from .lmi import solve_kyp_lmi
+from .passive import pr_working_certificate
+from .reduction import feedthrough_split, symmetric_correction
+from .riccati import certificate_to_given, strict_working_certificate
+from .sweep import _pr_violation, sweep_test
+from .verdict import Verdict, map_solver_status
+
+__all__ = ["Outcome", "exact_route", "lmi_route", "sweep_route", "EXACT_KEYS"]
+
+#: The tolerances of the exact test (the rest belong to the check and the LMI).
+EXACT_KEYS = ("tol", "hurwitz_tol", "axis_tol", "feedthrough_tol")
+
+
+@dataclass
+class Outcome:
+    """What a route decided, before it becomes a :class:`~lmispr.certify.api.Certificate`."""
+
+    verdict: Verdict
+    P: np.ndarray | None = None
+    P_working: np.ndarray | None = None
+    working: StateSpaceData | None = None
+    T: np.ndarray | None = None
+    margins: dict[str, Any] = field(default_factory=dict)
+    evidence: dict[str, Any] = field(default_factory=dict)
+    solver: dict[str, Any] = field(default_factory=dict)
+
+
+def _exact_tols(tols: Mapping[str, float]) -> dict[str, float]:
+    return {k: tols[k] for k in EXACT_KEYS}
+
+
+def _evidence(an: _Analysis, res: AxisTest | None = None) -> dict[str, Any]:
+    ev = dict(res.evidence) if res is not None else dict(an.evidence)
+    ev["reason"] = res.reason if res is not None else an.reason
+    ev["null_dim"] = int(an.null_dim)
+    return ev
+
+
+def _refuted(an: _Analysis, strict: bool, tols: Mapping[str, float], ev: dict[str, Any],
+             solver: dict[str, Any]) -> Outcome:
+    """REFUTED if the witness is confirmed on the system as given, else INCONCLUSIVE."""
+    if check_refutation(an.given, ev, strict, _exact_tols(tols)):
+        return Outcome(Verdict.REFUTED, evidence=ev, solver=solver)
+    ev = dict(ev)
+    ev["unconfirmed_reason"] = ev.get("reason")
+    ev["reason"] = "refutation_not_confirmed"
+    return Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver=solver)
+
+
+def _certified(an: _Analysis, P_w: np.ndarray, strict: bool, tols: Mapping[str, float], ev: dict[str, Any],
+               solver: dict[str, Any]) -> tuple[Outcome | None, list[str]]:
+    """Check ``P_w`` on the working realization (and map it to the given one); None with the failures."""
+    null_dim = int(an.null_dim)
+    work = an.work
+    P = certificate_to_given(an, P_w) if not work.identity else P_w
+    working = None if work.identity else work.system
+    T = None if work.identity else work.T
+    ok, margins, info = check_certificate(an.given, P, strict, null_dim, tols, working=working, T=T, P_working=P_w)
+    if not ok:
+        return None, list(info.get("failures", []))
+    ev = dict(ev)
+    ev.update({k: v for k, v in info.items() if k != "failures"})
+    ev["reason"] = "spr" if strict else "pr"
+    ev["null_dim"] = null_dim
+    margins["hurwitz_margin"] = float(an.evidence.get("hurwitz_margin", float("nan")))
+    return Outcome(Verdict.CERTIFIED, P=P, P_working=None if working is None else P_w, working=working, T=T,
+                   margins=margins, evidence=ev, solver=solver), []
+
+
+def _confirm_sub_refutation(an: _Analysis, ref: AxisTest, tols: Mapping[str, float]) -> bool:
+    """A frequency witness of a part of ``G`` (its Hurwitz part), re-decided on ``G`` itself."""
+    w = ref.evidence.get("omega")
+    if w is None or not np.isfinite(w):
+        return False
+    _pr_violation(an, float(w) / an.scaling.c, -1.0, "subsystem", tols["tol"])
+    return an.holds is False
+
+
+def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
+                ) -> tuple[Outcome | None, _Analysis, dict[str, Any]]:
+    """The exact test and a certificate without semidefinite programming.
+
+    Returns ``(outcome, analysis, evidence)``; ``outcome`` is None when
+    neither a verified certificate nor a confirmed refutation was found (the
+    caller then falls back to the LMI or reports INCONCLUSIVE with
+    ``evidence``).
+    """
+    ts = time.perf_counter()
+    ht = _exact_tols(tols)
+    an = _spr_analysis(data, ht, want_schur=True) if strict else _pr_analysis(data, ht)
+    ev = _evidence(an)
+    exact = {"holds": an.holds, "reason": an.reason, "seconds": time.perf_counter() - ts}
+    if an.holds is False:
+        return _refuted(an, strict, tols, ev, {"name": None, "status": "exact test",
+                                               "seconds": exact["seconds"]}), an, ev
+    P_w, msg, ref = None, "", None
+    if strict and (an.holds is True or an.reason == "hermitian_part_margin_below_tol"):
+        P_w, msg = strict_working_certificate(an)
+    elif not strict and (an.holds is True or an.reason == "marginally_stable"):
+        P_w, msg, ref = pr_working_certificate(an.work, an.tols)
+        an.null_dim = feedthrough_split(an.given.D, tol=tols["feedthrough_tol"],
+                                        scale=an.gref / an.scaling.g ** 2).null_dim
+        if ref is not None and _confirm_sub_refutation(an, ref, tols):
+            ev = _evidence(an)
+            return _refuted(an, strict, tols, ev, {"name": None, "status": "exact test (Hurwitz part)"}), an, ev
+    ev["riccati"] = msg
+    ev["exact_test"] = exact
+    fails: list[str] = []
+    if P_w is not None:
+        name = "static" if data.nstates == 0 else ("riccati" if strict or "lossless" not in msg else "invariant")
+        out, fails = _certified(an, P_w, strict, tols, ev, {"name": name, "status": "verified",
+                                                              "seconds": time.perf_counter() - ts})
+        if out is not None:
+            return out, an, ev
+    ev["riccati_check_failures"] = fails
+    ev["reason"] = "no_verified_certificate" if an.holds else an.reason
+    return None, an, ev
+
+
+def lmi_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: Any, solver_options: Any,
+              time_limit: float | None, evidence: Mapping[str, Any], an: _Analysis | None = None) -> Outcome:
+    """The KYP-LMI route on the working realization: necessary conditions, the SDP, the check, a sweep."""
+    ht = _exact_tols(tols)
+    if an is None:
+        nec = necessary_conditions(data, strict=strict, **ht)
+        an = nec._analysis
+        if nec.holds is False:
+            return _refuted(an, strict, tols, _evidence(an, nec), {"name": None, "status": "not run"})
+    ev = dict(evidence)
+    ev.update({k: v for k, v in _evidence(an).items() if k not in ev})
+    if data.nstates == 0:
+        chk = check_kyp_certificate(data.A, data.B, data.C, data.D, np.zeros((0, 0)), strict=strict,
+                                    null_dim=an.null_dim, pr_rtol=tols["pr_rtol"],
+                                    feedthrough_tol=tols["feedthrough_tol"])
+        if chk.ok:
+            ev["reason"] = "spr" if strict else "pr"
+            return Outcome(Verdict.CERTIFIED, P=np.zeros((0, 0)), margins=dict(chk.margins), evidence=ev,
+                           solver={"name": "static", "status": "verified"})
+        return Outcome(Verdict.INCONCLUSIVE, margins=dict(chk.margins), evidence=ev,
+                       solver={"name": "static", "status": "failed"})
+    null_dim = int(an.null_dim)
+    sd, sc = an.scaled, an.scaling
+    D = None if not np.any(sd.D != 0) and null_dim == data.ninputs else sd.D
+    res = solve_kyp_lmi(sd.A, sd.B, sd.C, D, strict=strict, null_dim=null_dim, solver=solver,
+                        solver_options=solver_options, time_limit=time_limit)
+    info = {"name": res.solver, "status": res.status, "seconds": res.seconds, "t": res.t,
+            "attempts": [dict(a) for a in res.attempts]}
+    mapped = map_solver_status(res.status)
+    ev["lmi_t"] = res.t
+    if mapped is None and res.P is not None and res.t > tols["lmi_tol"]:
+        P_w = sc.P_to_original(res.P)
+        if null_dim:
+            W = an.data
+            P_w = symmetric_correction(P_w, W.B, W.C, feedthrough_split(W.D, null_dim).W2)
+        out, fails = _certified(an, P_w, strict, tols, ev, info)
+        if out is not None:
+            return out
+        ev["lmi_check_failures"] = fails
+    # no certificate: look for a checkable witness with a dense frequency sweep
+    sw = sweep_test(data, strict=strict, **ht)
+    if sw.holds is False:
+        wev = _evidence(sw._analysis, sw)
+        wev["lmi_t"] = res.t
+        wev["lmi_status"] = res.status
+        return _refuted(sw._analysis, strict, tols, wev, info)
+    ev["reason"] = ("lmi_" + res.status) if mapped is not None else (
+        "lmi_margin_not_positive" if not res.t > tols["lmi_tol"] else "lmi_certificate_failed_check")
+    ev["sweep_min_rho"] = sw.evidence.get("min_rho")
+    return Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver=info)
+
+
+def sweep_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]) -> Outcome:
+    """Necessary conditions and a frequency sweep: it can only refute."""
+    sw = sweep_test(data, strict=strict, **_exact_tols(tols))
+    ev = _evidence(sw._analysis, sw)
+    solver = {"name": None, "status": "sweep"}
+    if sw.holds is False:
+        return _refuted(sw._analysis, strict, tols, ev, solver)
+    if sw.holds is True:        # a static gain: the necessary conditions decide, but the sweep
+        ev["reason"] = "sweep_never_certifies"   # never certifies
+    return Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver=solver)

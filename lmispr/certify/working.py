@@ -1,0 +1,302 @@
+"""The working realization: a well-conditioned realization of the same transfer matrix, and its similarity.
+
+Certification does not depend on the coordinates the system is given in:
+every test and every certificate is computed in a *working realization*
+``(A_w, B_w, C_w, D) = (T^-1 A T, T^-1 B, C T, D)``, recorded together with
+the similarity ``T``.
+
+**The modal form** (``kind = "modal"``). ``A`` is diagonalised by LAPACK's
+``geev`` (real Schur form, then the eigenvectors of the quasi-triangular
+factor): ``A T = T A_w`` with ``A_w`` real block diagonal, one block
+``[[sigma, omega], [-omega, sigma]]`` per complex pair
+``sigma +- j omega`` and a ``1 x 1`` block per real eigenvalue. ``A_w`` is
+a normal matrix, so frequency responses, the Hamiltonian and the Riccati
+equation of the working realization are as well conditioned as the transfer
+matrix allows; the ill-conditioning of the given coordinates moves into
+``T``. Each block is scaled so that its rows of ``B_w`` and its columns of
+``C_w`` have equal norms (for a collocated structure this makes
+``B_w = C_w'`` mode by mode, and the KYP matrix nearly the identity). The
+same decomposition gives, for every eigenvalue of ``A``, the first-order
+error bound ``||(T^-1)_k|| ||A T_k - T_k Lambda_k||`` (the left-basis norm
+times the residual of its block, plus the rounding of that residual), used by
+the stability decisions of :mod:`lmispr.certify.conditions`.
+
+**The given coordinates** (``kind = "given"``, ``T = I``) are used when the
+eigenvector basis is numerically singular (condition above
+:data:`MODAL_COND_MAX`) or two eigenvalues are not resolvably distinct (they
+differ by less than ten times their error bounds, as for a defective or
+nearly defective ``A``): their eigenvectors are then not determined.
+
+:func:`similarity_residuals` measures ``A T - T A_w``, ``T B_w - B`` and
+``C T - C_w`` relative to the magnitudes of the summed terms (so a value of
+order ``n eps`` means "similar to rounding error"); :meth:`Certificate.verify`
+re-checks them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..systems import StateSpaceData, symmetrize
+from .decisions import EPS, gamma, norm_bound
+
+__all__ = ["WorkingRealization", "working_realization", "similarity_residuals", "similarity_tolerance", "MODAL_COND_MAX"]
+
+#: The largest condition number ``||T|| ||T^-1||`` accepted for the modal working realization.
+MODAL_COND_MAX = 1e12
+
+
+@dataclass(frozen=True)
+class WorkingRealization:
+    """A realization ``system = (T^-1 A T, T^-1 B, C T, D)`` of the given one, and its similarity.
+
+    Attributes
+    ----------
+    system : StateSpaceData
+        The working realization.
+    T, Ti : numpy.ndarray
+        The similarity ``x = T x_w`` and its computed inverse.
+    kind : str
+        ``"modal"`` or ``"given"`` (see the module docstring).
+    eigenvalues : numpy.ndarray
+        The eigenvalues of ``A`` (complex, ``n``).
+    eigenvalue_bounds : numpy.ndarray
+        First-order bounds on their errors.
+    cond : float
+        ``||T||_2 ||T^-1||_2`` (1 for ``"given"``).
+    """
+
+    system: StateSpaceData
+    T: np.ndarray
+    Ti: np.ndarray
+    kind: str
+    eigenvalues: np.ndarray
+    eigenvalue_bounds: np.ndarray
+    cond: float
+    residual_norms: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    trivial: bool = False
+
+    @property
+    def identity(self) -> bool:
+        """Whether ``T = I``: the working realization is the given one."""
+        return self.trivial or self.kind == "given"
+
+    def restrict(self, system: StateSpaceData, index: Any = None) -> "WorkingRealization":
+        """The working realization of a system that already is in working coordinates (``T = I``).
+
+        ``system`` shares the state matrix of this working realization (or its
+        principal part ``index``, a union of whole blocks), so its
+        eigenvalues and their bounds carry over.
+        """
+        n = system.nstates
+        idx = slice(None) if index is None else index
+        eye = np.eye(n)
+        return WorkingRealization(system, eye, eye, self.kind, self.eigenvalues[idx], self.eigenvalue_bounds[idx],
+                                  1.0, trivial=True)
+
+    def transfer_bound(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """An elementwise bound on ``G(s) - G_w(s)`` from the similarity residuals (first order).
+
+        ``X = (s I - A_w)^-1 B_w`` and ``Y^H = C_w (s I - A_w)^-1`` in the
+        working coordinates. With ``E_A = A T - T A_w``, ``E_B = T B_w - B``
+        and ``E_C = C T - C_w``, ``G - G_w = E_C X + Y_g^H (E_A X - E_B)``
+        with ``Y_g^H = C (s I - A)^-1 ~ Y^H T^-1``, so entry ``(i, j)`` is at
+        most ``r_C ||x_j|| + ||T^-1|| ||y_i|| (r_A ||x_j|| + r_B)``; zero for
+        the given coordinates.
+        """
+        if self.identity:
+            return np.zeros((Y.shape[1], X.shape[1]))
+        rA, rB, rC, nTi = self.residual_norms
+        nx = np.linalg.norm(X, axis=0)
+        ny = np.linalg.norm(Y, axis=0)
+        return rC * np.ones_like(ny)[:, None] * nx[None, :] + nTi * ny[:, None] * (rA * nx[None, :] + rB)
+
+    def P_to_given(self, P_w: np.ndarray) -> np.ndarray:
+        """``T^-T P_w T^-1``: a KYP matrix of the working realization in the given coordinates."""
+        if self.identity:
+            return symmetrize(P_w)
+        return symmetrize(self.Ti.T @ symmetrize(P_w) @ self.Ti)
+
+
+def _real_basis(lam: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]] | None:
+    """The real eigenvector basis of ``geev`` output, the block-diagonal ``A_w`` and the blocks."""
+    n = lam.size
+    T = np.empty((n, n))
+    Aw = np.zeros((n, n))
+    blocks: list[tuple[int, int]] = []
+    i = 0
+    while i < n:
+        if lam[i].imag == 0.0:
+            T[:, i] = V[:, i].real
+            Aw[i, i] = lam[i].real
+            blocks.append((i, 1))
+            i += 1
+        elif i + 1 < n and lam[i].imag > 0 and lam[i + 1] == np.conj(lam[i]):
+            T[:, i], T[:, i + 1] = V[:, i].real, V[:, i].imag
+            s, w = lam[i].real, lam[i].imag
+            Aw[i:i + 2, i:i + 2] = [[s, w], [-w, s]]
+            blocks.append((i, 2))
+            i += 2
+        else:
+            return None
+    return T, Aw, blocks
+
+
+def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndarray,
+                       blocks: list[tuple[int, int]]) -> tuple[np.ndarray, float]:
+    """First-order error bounds ``||Ti_k|| (||A T_k - T_k L_k|| + rounding)`` per eigenvalue, and ``r_A``."""
+    n = A.shape[0]
+    R = A @ T - T @ Aw
+    Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
+    out = np.empty(n)
+    for i0, k in blocks:
+        sl = slice(i0, i0 + k)
+        left = float(np.linalg.norm(Ti[sl], 2))
+        res = float(np.linalg.norm(R[:, sl], 2)) + norm_bound(Rmag[:, sl])
+        out[sl] = left * res
+    return out, float(np.linalg.norm(R, 2)) + norm_bound(Rmag)
+
+
+def _resolvably_distinct(lam: np.ndarray, bounds: np.ndarray) -> bool:
+    """Whether every two eigenvalues (other than a conjugate pair) differ by more than 10 times their bounds.
+
+    Otherwise they are a cluster (a nearly defective eigenvalue, as the triple
+    pole of a Ritz controller): their eigenvectors are not determined, and
+    the modal form is not used.
+    """
+    if lam.size < 2:
+        return True
+    gap = np.abs(lam[:, None] - lam[None, :])
+    conj = np.abs(lam[:, None] - np.conj(lam)[None, :]) == 0
+    lim = 10.0 * (bounds[:, None] + bounds[None, :])
+    bad = (gap <= lim) & ~conj
+    np.fill_diagonal(bad, False)
+    return not bool(np.any(bad))
+
+
+def _given(data: StateSpaceData, lam: np.ndarray, bounds: np.ndarray) -> WorkingRealization:
+    n = data.nstates
+    eye = np.eye(n)
+    return WorkingRealization(data, eye, eye, "given", lam, bounds, 1.0, trivial=True)
+
+
+def _schur_bounds(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues with condition-number bounds from left and right eigenvectors (no modal form)."""
+    lam, Y, X = sla.eig(A, left=True, right=True)
+    den = np.abs(np.einsum("ij,ij->j", Y.conj(), X))
+    kappa = np.linalg.norm(X, axis=0) * np.linalg.norm(Y, axis=0) / np.maximum(den, 1e-300)
+    return lam, gamma(4 * A.shape[0]) * norm_bound(A) * np.where(den > 0, kappa, np.inf)
+
+
+def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingRealization:
+    """The working realization of ``data`` (see the module docstring).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lmispr.systems import as_statespace_data
+    >>> T = np.array([[1.0, 1e3], [0.0, 1.0]])
+    >>> A0 = np.array([[-1.0, 2.0], [-2.0, -1.0]])
+    >>> d = as_statespace_data((np.linalg.solve(T, A0 @ T), np.linalg.solve(T, [[1.0], [1.0]]), [[1.0, 1.0]] @ T))
+    >>> w = working_realization(d)
+    >>> w.kind, bool(np.allclose(np.abs(w.system.A), [[1.0, 2.0], [2.0, 1.0]]))
+    ('modal', True)
+    >>> bool(max(similarity_residuals(d, w.system, w.T).values()) < 1e-14)
+    True
+    """
+    A, B, C = data.A, data.B, data.C
+    n = A.shape[0]
+    if n == 0:
+        return _given(data, np.zeros(0, dtype=complex), np.zeros(0))
+    try:
+        lam, V = sla.eig(A)
+    except (np.linalg.LinAlgError, ValueError):
+        return _given(data, np.full(n, np.nan + 0j), np.full(n, np.inf))
+    built = _real_basis(lam, V) if modal and np.all(np.isfinite(V)) else None
+    if built is None:
+        lam2, bnd = _schur_bounds(A)
+        return _given(data, lam2, bnd)
+    T, Aw, blocks = built
+    # normalise each block, then balance its rows of B_w against its columns of C_w
+    for i0, k in blocks:
+        sl = slice(i0, i0 + k)
+        nrm = float(np.linalg.norm(T[:, sl]))
+        T[:, sl] *= np.sqrt(k) / nrm if nrm > 0 else 1.0
+    try:
+        Ti = np.linalg.inv(T)
+    except np.linalg.LinAlgError:
+        lam2, bnd = _schur_bounds(A)
+        return _given(data, lam2, bnd)
+    for i0, k in blocks:
+        sl = slice(i0, i0 + k)
+        nb = float(np.linalg.norm(Ti[sl] @ B))
+        nc = float(np.linalg.norm(C @ T[:, sl]))
+        s = np.sqrt(nc / nb) if nb > 0 and nc > 0 else 1.0
+        if np.isfinite(s) and s > 0:
+            T[:, sl] /= s
+            Ti[sl] *= s
+    nTi = float(np.linalg.norm(Ti, 2))
+    cond = float(np.linalg.norm(T, 2)) * nTi
+    if not np.isfinite(cond) or cond > MODAL_COND_MAX:
+        lam2, bnd = _schur_bounds(A)
+        return _given(data, lam2, bnd)
+    bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks)
+    if not _resolvably_distinct(lam, bounds):
+        lam2, bnd = _schur_bounds(A)
+        return _given(data, lam2, bnd)
+    Bw, Cw = np.linalg.solve(T, B), C @ T         # a solve: its residual T B_w - B is at rounding level
+    aT = np.abs(T)
+    rB = float(np.linalg.norm(T @ Bw - B, 2)) + norm_bound(gamma(n + 1) * (aT @ np.abs(Bw) + np.abs(B)))
+    rC = norm_bound(gamma(n) * (np.abs(C) @ aT))
+    ws = StateSpaceData(np.ascontiguousarray(Aw), np.ascontiguousarray(Bw), np.ascontiguousarray(Cw), data.D.copy())
+    return WorkingRealization(ws, T, Ti, "modal", lam, bounds, cond, (rA, rB, rC, nTi))
+
+
+def similarity_residuals(given: StateSpaceData, working: StateSpaceData, T: Any) -> dict[str, float]:
+    """Relative residuals of ``A T = T A_w``, ``T B_w = B``, ``C T = C_w`` and ``D_w = D``.
+
+    Each is ``||residual||_F`` over ``||magnitude||_F``, where the magnitude is
+    the sum of the absolute values of the terms (for example
+    ``|A| |T| + |T| |A_w|``): a value of order ``n eps`` means equality up to
+    rounding error.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = StateSpaceData(-np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1)))
+    >>> similarity_residuals(g, g, np.eye(2))
+    {'A': 0.0, 'B': 0.0, 'C': 0.0, 'D': 0.0}
+    """
+    T = np.asarray(T, dtype=float)
+    A, B, C, D = given.A, given.B, given.C, given.D
+    Aw, Bw, Cw, Dw = working.A, working.B, working.C, working.D
+    if T.shape != (A.shape[0], Aw.shape[0]) or Bw.shape != B.shape or Cw.shape != C.shape or Dw.shape != D.shape:
+        return {"A": np.inf, "B": np.inf, "C": np.inf, "D": np.inf}
+
+    def rel(res: np.ndarray, mag: np.ndarray) -> float:
+        r = float(np.linalg.norm(res))
+        if r == 0.0:
+            return 0.0
+        m = float(np.linalg.norm(mag))
+        return r / m if m > 0 else np.inf
+
+    aT = np.abs(T)
+    return {"A": rel(A @ T - T @ Aw, np.abs(A) @ aT + aT @ np.abs(Aw)),
+            "B": rel(T @ Bw - B, aT @ np.abs(Bw) + np.abs(B)),
+            "C": rel(C @ T - Cw, np.abs(C) @ aT + np.abs(Cw)),
+            "D": rel(Dw - D, np.abs(D) + np.abs(Dw))}
+
+
+def similarity_tolerance(n: int) -> float:
+    """The largest relative similarity residual accepted: ``100 gamma_(n+2)`` (rounding level).
+
+    Examples
+    --------
+    >>> bool(similarity_tolerance(10) < 1e-12)
+    True
+    """
+    return 100.0 * gamma(n + 2) + 1e3 * EPS
