@@ -22,6 +22,7 @@ from ..systems import StateSpaceData, symmetrize
 from .analysis import _EPS, _setup
 from .conditions import _spr_necessary, necessary_conditions
 from .decisions import DECISION_FACTOR, decide, gamma
+from .markov import cb_symmetry
 from .realization import hidden_mode_test
 from .reduction import feedthrough_split
 from .sweep import frequency_decision
@@ -524,6 +525,27 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     return {"certificate_transfers": bool(margin > move), "transfer_margin": margin, "transfer_perturbation": move}
 
 
+def _equality_data_rtol(system: StateSpaceData, working: StateSpaceData, null_dim: int) -> float:
+    """The residual of ``(P B - C') W2 = 0`` that the data's own ``C2 B2`` forces, relative.
+
+    ``B2' (P B2 - C2') = B2' P B2 - (C2 B2)'``, so no ``P`` has a residual
+    below the asymmetry of ``C2 B2`` over ``||B2|| ||C2||``. When that
+    asymmetry is within its rounding bound (:func:`~lmispr.certify.markov.cb_symmetry`,
+    computed in the given coordinates) the data are symmetric to rounding,
+    and :data:`~lmispr.certify.decisions.DECISION_FACTOR` times the bound,
+    over ``||B2|| ||C2||`` of ``working``, is allowed.
+    """
+    if not null_dim:
+        return 0.0
+    split = feedthrough_split(system.D, null_dim)
+    sym = cb_symmetry(system, split)
+    if sym.holds is not True:
+        return 0.0
+    nb = float(np.linalg.norm(working.B @ split.W2, 2))
+    nc = float(np.linalg.norm(split.W2.T @ working.C, 2))
+    return DECISION_FACTOR * sym.bound / max(nb * nc, 1e-300)
+
+
 def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: int, tolerances: Mapping[str, float],
                       *, working: StateSpaceData | None = None, T: Any = None, P_working: Any = None
                       ) -> tuple[bool, dict[str, float], dict[str, Any]]:
@@ -552,6 +574,8 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     True
     """
     kw = _kyp_kwargs(strict, null_dim, tolerances)
+    data_rtol = _equality_data_rtol(system, working if working is not None else system, null_dim)
+    kw["eq_rtol"] += data_rtol
     if working is None:
         chk = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw)
         return chk.ok, dict(chk.margins), {"failures": list(chk.failures), "P_checked_in_given": bool(chk.ok)}
@@ -559,7 +583,7 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     fails: list[str] = []
     res = similarity_residuals(system, working, T)
     lim = similarity_tolerance(system.nstates)
-    info: dict[str, Any] = {"similarity_residuals": res, "similarity_tolerance": lim}
+    info: dict[str, Any] = {"similarity_residuals": res, "similarity_tolerance": lim, "eq_rtol_data": data_rtol}
     if not max(res.values()) <= lim:
         fails.append(f"the working realization is not similar to the system: residuals {res} > {lim:.3g}")
     if P_working is None:

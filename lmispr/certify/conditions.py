@@ -230,9 +230,15 @@ def _zeros(an: _Analysis, zeroed: bool) -> bool:
     B2 = an.scaled.B @ red.W2
     amp = 1.0 + float(np.linalg.norm(B2, 2) * np.linalg.norm(np.linalg.solve(red.M2, red.C2), 2))
     n = an.scaled.nstates
-    rA, _, _, nTi = an.work.residual_norms
-    back = gamma(4 * N) * nAr + amp * (gamma(n + 2 * red.null_dim) * norm_bound(an.scaled.A) + nTi * rA / an.scaling.c)
+    back = gamma(4 * N) * nAr + amp * gamma(n + 2 * red.null_dim) * norm_bound(an.scaled.A)
     bnd = np.where(den > 0, kappa * back, np.inf)
+    # the similarity error of the working realization, seen by each zero's own directions:
+    # delta A_r = V' Pi (T^-1 E_A / c) V, so |delta z| <~ |(Pi' V y)^H T^-1 E_A (V x)| / (c |y^H x|)
+    for i in np.flatnonzero(np.isfinite(bnd)):
+        if not near[int(np.argmin(np.abs(z - zz[i])))]:
+            continue
+        u, lft = red.V @ X[:, i], red.VtPi.T @ Y[:, i]
+        bnd[i] += an.work.perturbation_along(lft, u) / (an.scaling.c * den[i])
     worst = None
     rho = max(float(np.max(np.abs(zz))), float(np.max(np.abs(an.work.eigenvalues))) / an.scaling.c)
     for zi, bi in zip(zz, bnd):

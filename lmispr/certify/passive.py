@@ -78,16 +78,19 @@ def _sym_basis(k: int) -> list[np.ndarray]:
     return out
 
 
-def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: float = 1e-8
-                         ) -> tuple[np.ndarray | None, dict[str, float]]:
+def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: float = 1e-8,
+                         scale: float | None = None) -> tuple[np.ndarray | None, dict[str, float]]:
     """``P_0 > 0`` with ``A_0' P_0 + P_0 A_0 = 0`` and ``P_0 B_0 = C_0'`` for a block-diagonal lossless ``A_0``.
 
     ``eigenvalues`` are those of ``A_0`` per state (the working
     realization's). The equations are solved by least squares on each cluster
     of equal eigenvalues (the blocks of different eigenvalues of ``P_0`` vanish);
     ``P_0`` is returned when both relative residuals are below ``rtol`` and
-    every cluster's ``P`` is positive definite, else None. The second value
-    holds the residuals.
+    every cluster's ``P`` is positive definite, else None; the Lyapunov
+    residual is relative to ``||P|| max(||A_c||, scale)`` (``scale``, by
+    default the largest eigenvalue modulus, is the frequency scale of the
+    whole system: a cluster of eigenvalues at zero has ``||A_c||`` at
+    rounding level). The second value holds the residuals.
 
     Examples
     --------
@@ -102,13 +105,15 @@ def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: f
     n, m = B0.shape
     P0 = np.zeros((n, n))
     worst = {"lyapunov_residual": 0.0, "PB_residual": 0.0}
-    scale = max(float(np.max(np.abs(lam))) if lam.size else 0.0, 1e-300)
+    if scale is None:
+        scale = float(np.max(np.abs(lam))) if lam.size else 0.0
+    scale = max(float(scale), 1e-300)
     for idx in _clusters(lam, scale):
         k = idx.size
         if k > 40:
             return None, {"cluster_size": float(k)}
         Ac, Bc, Cc = A0[np.ix_(idx, idx)], B0[idx], C0[:, idx]
-        nA = max(float(np.linalg.norm(Ac)), 1e-300)
+        nA = max(float(np.linalg.norm(Ac)), scale)
         nB = max(float(np.linalg.norm(Bc)), 1e-300)
         basis = _sym_basis(k)
         Mop = np.column_stack([np.concatenate([((Ac.T @ E + E @ Ac) / nA).ravel(), ((E @ Bc) / nB).ravel()])
@@ -190,7 +195,8 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
     if work.kind != "modal":
         return None, "marginal eigenvalues need the modal working realization", None
     ax, hw = np.flatnonzero(~stable), np.flatnonzero(stable)
-    P0, res = lossless_certificate(W.A[np.ix_(ax, ax)], W.B[ax], W.C[:, ax], lam[ax])
+    P0, res = lossless_certificate(W.A[np.ix_(ax, ax)], W.B[ax], W.C[:, ax], lam[ax],
+                                   scale=float(np.max(np.abs(lam))))
     if P0 is None:
         return None, f"lossless part: no P0 ({res})", None
     P = np.zeros((W.nstates, W.nstates))

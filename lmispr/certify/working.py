@@ -35,7 +35,7 @@ re-checks them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -79,6 +79,23 @@ class WorkingRealization:
     cond: float
     residual_norms: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     trivial: bool = False
+    residual: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    def perturbation_along(self, left: np.ndarray, right: np.ndarray) -> float:
+        """A first-order bound on ``|l^H F_A r|``, ``F_A = T^-1 (A T - T A_w)``: the similarity error seen by a mode.
+
+        ``left`` and ``right`` are vectors of the working coordinates (for
+        example the left and right eigenvectors of a quantity derived from
+        ``A_w``); the bound is ``|l^H T^-1 R r| + ||l|| ||T^-1 Rmag |r| ||``
+        with the computed residual ``R`` and the rounding bound ``Rmag`` of
+        forming it. Zero for the given coordinates.
+        """
+        if self.identity or self.residual is None:
+            return 0.0
+        R, Rmag = self.residual
+        r = np.asarray(right)
+        lt = np.asarray(left).conj() @ self.Ti
+        return float(abs(lt @ (R @ r)) + np.linalg.norm(left) * np.linalg.norm(self.Ti @ (Rmag @ np.abs(r))))
 
     @property
     def identity(self) -> bool:
@@ -146,12 +163,10 @@ def _real_basis(lam: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return T, Aw, blocks
 
 
-def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndarray,
-                       blocks: list[tuple[int, int]]) -> tuple[np.ndarray, float]:
+def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndarray, blocks: list[tuple[int, int]],
+                       R: np.ndarray, Rmag: np.ndarray) -> tuple[np.ndarray, float]:
     """First-order error bounds ``||Ti_k|| (||A T_k - T_k L_k|| + rounding)`` per eigenvalue, and ``r_A``."""
     n = A.shape[0]
-    R = A @ T - T @ Aw
-    Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
     out = np.empty(n)
     for i0, k in blocks:
         sl = slice(i0, i0 + k)
@@ -244,7 +259,9 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
     if not np.isfinite(cond) or cond > MODAL_COND_MAX:
         lam2, bnd = _schur_bounds(A)
         return _given(data, lam2, bnd)
-    bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks)
+    R = A @ T - T @ Aw
+    Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
+    bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
     if not _resolvably_distinct(lam, bounds):
         lam2, bnd = _schur_bounds(A)
         return _given(data, lam2, bnd)
@@ -253,7 +270,7 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
     rB = float(np.linalg.norm(T @ Bw - B, 2)) + norm_bound(gamma(n + 1) * (aT @ np.abs(Bw) + np.abs(B)))
     rC = norm_bound(gamma(n) * (np.abs(C) @ aT))
     ws = StateSpaceData(np.ascontiguousarray(Aw), np.ascontiguousarray(Bw), np.ascontiguousarray(Cw), data.D.copy())
-    return WorkingRealization(ws, T, Ti, "modal", lam, bounds, cond, (rA, rB, rC, nTi))
+    return WorkingRealization(ws, T, Ti, "modal", lam, bounds, cond, (rA, rB, rC, nTi), residual=(R, Rmag))
 
 
 def similarity_residuals(given: StateSpaceData, working: StateSpaceData, T: Any) -> dict[str, float]:
