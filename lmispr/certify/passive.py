@@ -5,10 +5,10 @@ KYP matrix ``<= 0`` (:mod:`lmispr.certify.reduction`). It is built on the
 modal working realization (:mod:`lmispr.certify.working`), where ``A_w`` is
 block diagonal, in three steps:
 
-1. **The lossless part.** The eigenvalues that are not decidedly stable
-   (:mod:`lmispr.certify.decisions`; a non-strict test has refuted the
-   decidedly unstable ones already) form a block ``A_0`` with no coupling to
-   the rest, so ``G = G_0 + G_1`` with ``G_0`` lossless and ``G_1`` Hurwitz.
+1. **The lossless part.** The eigenvalues that are not negative beyond their
+   error bounds (:mod:`lmispr.certify.working`; a non-strict test has refuted
+   the decidedly unstable ones already) form a block ``A_0`` with no coupling
+   to the rest, so ``G = G_0 + G_1`` with ``G_0`` lossless and ``G_1`` Hurwitz.
    ``G`` is PR exactly when ``G_0`` and ``G_1`` are (``G_0 + G_0^H = 0`` on
    the axis). ``P_0`` solves the linear equations ``A_0' P_0 + P_0 A_0 = 0``,
    ``P_0 B_0 = C_0'`` (least squares per cluster of equal eigenvalues, after
@@ -42,14 +42,14 @@ import numpy as np
 
 from ..systems import StateSpaceData, symmetrize
 from .analysis import AxisTest, _result
-from .decisions import decide
+from .decisions import DECISION_FACTOR, EPS, gamma, norm_bound
 from .exact import _pr_analysis, _spr_analysis
 from .markov import cb_definiteness, cb_symmetry
 from .reduction import feedthrough_split, spr_reduction, symmetric_correction
 from .riccati import certificate_to_given, strict_working_certificate
 from .working import WorkingRealization, working_realization
 
-__all__ = ["lossless_certificate", "pr_working_certificate", "pr_riccati"]
+__all__ = ["lossless_certificate", "pr_working_certificate", "cb_allowance", "pr_riccati"]
 
 #: Recursion depth of step 3 (``K`` of ``K`` ...).
 _MAX_DEPTH = 3
@@ -144,9 +144,40 @@ def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: f
     return P0, worst
 
 
+def _hurwitz_blocks(work: WorkingRealization) -> np.ndarray:
+    """Per state: is its block of ``A_w`` Hurwitz beyond the rounding of its own eigenvalues?
+
+    The split is a property of the working realization itself (the
+    certificate is checked there), so the bounds are those of its blocks:
+    ``4 eps |lambda|`` for the normal ``1 x 1`` and ``2 x 2`` blocks, the
+    block's eigenvector condition times ``gamma_4k ||A_k||`` for a cluster
+    block. A block of the given coordinates (no modal form) is one block.
+    """
+    A = work.system.A
+    n = A.shape[0]
+    blocks = work.blocks or ((0, n),)
+    out = np.zeros(n, dtype=bool)
+    for i0, k in blocks:
+        Ak = A[i0:i0 + k, i0:i0 + k]
+        lam, V = np.linalg.eig(Ak)
+        if k <= 2 and work.kind == "modal":
+            bnd = 4.0 * EPS * np.abs(lam)
+        else:
+            kap = float(np.linalg.cond(V)) if np.all(np.isfinite(V)) else np.inf
+            bnd = kap * gamma(4 * k) * norm_bound(Ak) * np.ones(k)
+        out[i0:i0 + k] = bool(np.all(-lam.real > bnd))
+    return out
+
+
 def _hurwitz_pr(sys: StateSpaceData, work: WorkingRealization, tols: dict[str, float], delta: float,
-                depth: int) -> tuple[np.ndarray | None, str, AxisTest | None]:
-    """Steps 2 and 3 for a Hurwitz realization ``sys`` with working realization ``work`` (``T = I``)."""
+                depth: int, cb_allow: float) -> tuple[np.ndarray | None, str, AxisTest | None]:
+    """Steps 2 and 3 for a Hurwitz realization ``sys`` with working realization ``work`` (``T = I``).
+
+    ``cb_allow`` is an asymmetry of ``C2 B2`` that the data cannot resolve
+    (the rounding bound of the given coordinates, see
+    :func:`~lmispr.certify.markov.cb_symmetry`); ``sys`` is then treated as
+    symmetric up to it.
+    """
     an = _spr_analysis(sys, tols, want_schur=True, work=work)
     if an.holds is True:
         P, msg = strict_working_certificate(an)
@@ -162,7 +193,9 @@ def _hurwitz_pr(sys: StateSpaceData, work: WorkingRealization, tols: dict[str, f
         P, msg = strict_working_certificate(an2)
         return P, f"regularised (delta = {dlt:.3g}): {msg}", None
     split = feedthrough_split(sys.D, k)
-    if cb_symmetry(sys, split).holds is not True or cb_definiteness(sys, split, tols["tol"]).holds is not True:
+    sym = cb_symmetry(sys, split)
+    if not (sym.holds is True or sym.value <= DECISION_FACTOR * cb_allow) or \
+            cb_definiteness(sys, split, tols["tol"]).holds is not True:
         return None, "C2 B2 is not decidedly symmetric positive definite", None
     if depth >= _MAX_DEPTH:
         return None, "reduction depth exceeded", None
@@ -176,22 +209,22 @@ def _hurwitz_pr(sys: StateSpaceData, work: WorkingRealization, tols: dict[str, f
     return P, f"reduced: {msg}", None
 
 
-def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], delta: float = 2e-9, depth: int = 0
-                           ) -> tuple[np.ndarray | None, str, AxisTest | None]:
+def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], delta: float = 2e-9, depth: int = 0,
+                           cb_allow: float = 0.0) -> tuple[np.ndarray | None, str, AxisTest | None]:
     """A PR certificate of ``work.system`` (steps 1 to 3 of the module docstring).
 
     Returns ``(P_w, message, refutation)``: ``P_w`` (None on failure) and, when
     a sub-test refuted positive realness of the Hurwitz part, its
     :class:`AxisTest` (a frequency witness that the caller confirms on the
-    whole system).
+    whole system). ``cb_allow``: see :func:`_hurwitz_pr`.
     """
     W = work.system
-    lam, bnd = work.eigenvalues, work.eigenvalue_bounds
+    lam = work.eigenvalues
     if W.nstates == 0:
         return np.zeros((0, 0)), "static", None
-    stable = np.array([decide(-l.real, 0.0, b).holds is True for l, b in zip(lam, bnd)])
+    stable = _hurwitz_blocks(work)
     if np.all(stable):
-        return _hurwitz_pr(W, work.restrict(W), tols, delta, depth)
+        return _hurwitz_pr(W, work.restrict(W), tols, delta, depth, cb_allow)
     if work.kind != "modal":
         return None, "marginal eigenvalues need the modal working realization", None
     ax, hw = np.flatnonzero(~stable), np.flatnonzero(stable)
@@ -204,12 +237,22 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
     msg = f"lossless part of order {ax.size}"
     if hw.size:
         sub = StateSpaceData(W.A[np.ix_(hw, hw)], W.B[hw], W.C[:, hw], W.D)
-        P1, m1, ref = _hurwitz_pr(sub, work.restrict(sub, hw), tols, delta, depth)
+        P1, m1, ref = _hurwitz_pr(sub, work.restrict(sub, hw), tols, delta, depth, cb_allow)
         if P1 is None:
             return None, f"{msg}; Hurwitz part: {m1}", ref
         P[np.ix_(hw, hw)] = P1
         msg += f"; Hurwitz part: {m1}"
     return P, msg, None
+
+
+def cb_allowance(given: StateSpaceData, tols: dict[str, float]) -> float:
+    """The asymmetry of ``C2 B2`` (null space of ``D + D'``) that the given data cannot resolve: its rounding bound."""
+    split = feedthrough_split(given.D, tol=tols["feedthrough_tol"],
+                              scale=max(float(np.linalg.norm(given.D, 2)), 1.0))
+    if not split.null_dim:
+        return 0.0
+    sym = cb_symmetry(given, split)
+    return float(sym.bound) if sym.holds is not False else 0.0
 
 
 def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
@@ -235,7 +278,7 @@ def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[A
     an = _pr_analysis(sys, tolerances)
     P = None
     if an.holds is True or (an.holds is None and an.reason == "marginally_stable"):
-        P_w, msg, _ = pr_working_certificate(an.work, an.tols, delta)
+        P_w, msg, _ = pr_working_certificate(an.work, an.tols, delta, cb_allow=cb_allowance(an.given, an.tols))
         an.evidence["riccati"] = msg
         if P_w is not None:
             an.null_dim = feedthrough_split(an.given.D, tol=an.tols["feedthrough_tol"],

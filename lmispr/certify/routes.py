@@ -23,7 +23,7 @@ from .check import check_certificate, check_kyp_certificate, check_refutation
 from .conditions import necessary_conditions
 from .exact import _pr_analysis, _spr_analysis
 from .lmi import solve_kyp_lmi
-from .passive import pr_working_certificate
+from .passive import cb_allowance, pr_working_certificate
 from .reduction import feedthrough_split, symmetric_correction
 from .riccati import certificate_to_given, strict_working_certificate
 from .sweep import _pr_violation, sweep_test
@@ -121,7 +121,7 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
     if strict and (an.holds is True or an.reason == "hermitian_part_margin_below_tol"):
         P_w, msg = strict_working_certificate(an)
     elif not strict and (an.holds is True or an.reason == "marginally_stable"):
-        P_w, msg, ref = pr_working_certificate(an.work, an.tols)
+        P_w, msg, ref = pr_working_certificate(an.work, an.tols, cb_allow=cb_allowance(an.given, an.tols))
         an.null_dim = feedthrough_split(an.given.D, tol=tols["feedthrough_tol"],
                                         scale=an.gref / an.scaling.g ** 2).null_dim
         if ref is not None and _confirm_sub_refutation(an, ref, tols):

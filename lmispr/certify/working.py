@@ -23,9 +23,16 @@ the stability decisions of :mod:`lmispr.certify.conditions`.
 
 **The given coordinates** (``kind = "given"``, ``T = I``) are used when the
 eigenvector basis is numerically singular (condition above
-:data:`MODAL_COND_MAX`) or two eigenvalues are not resolvably distinct (they
-differ by less than ten times their error bounds, as for a defective or
-nearly defective ``A``): their eigenvectors are then not determined.
+:data:`MODAL_COND_MAX`, or a defective eigenvalue).
+
+**Clusters.** Eigenvalues that are not resolvably distinct (they differ by
+less than ten times their error bounds) have undetermined eigenvectors, but
+a determined invariant subspace: each such cluster gets one dense block of
+``A_w``, on an orthonormal basis of the span of its eigenvectors (the
+eigenvalue bound is then multiplied by the condition of the block's own
+eigenvector basis). A cluster whose eigenvectors are numerically dependent
+(a defective eigenvalue, as the triple pole of a Ritz controller) makes the
+given coordinates the working realization.
 
 :func:`similarity_residuals` measures ``A T - T A_w``, ``T B_w - B`` and
 ``C T - C_w`` relative to the magnitudes of the summed terms (so a value of
@@ -80,6 +87,7 @@ class WorkingRealization:
     residual_norms: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     trivial: bool = False
     residual: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    blocks: tuple[tuple[int, int], ...] = ()
 
     def perturbation_along(self, left: np.ndarray, right: np.ndarray) -> float:
         """A first-order bound on ``|l^H F_A r|``, ``F_A = T^-1 (A T - T A_w)``: the similarity error seen by a mode.
@@ -172,25 +180,83 @@ def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndar
         sl = slice(i0, i0 + k)
         left = float(np.linalg.norm(Ti[sl], 2))
         res = float(np.linalg.norm(R[:, sl], 2)) + norm_bound(Rmag[:, sl])
-        out[sl] = left * res
+        kappa = 1.0
+        if k > 2:            # a cluster block: the condition of its own eigenvector basis
+            _, Vc = np.linalg.eig(Aw[sl, sl])
+            kappa = float(np.linalg.cond(Vc)) if np.all(np.isfinite(Vc)) else np.inf
+        out[sl] = kappa * left * res
     return out, float(np.linalg.norm(R, 2)) + norm_bound(Rmag)
 
 
-def _resolvably_distinct(lam: np.ndarray, bounds: np.ndarray) -> bool:
-    """Whether every two eigenvalues (other than a conjugate pair) differ by more than 10 times their bounds.
+def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]]) -> list[list[int]]:
+    """Groups of blocks whose eigenvalues are not resolvably distinct (ten times their bounds), by union-find."""
+    owner = np.empty(lam.size, dtype=int)
+    for b, (i0, k) in enumerate(blocks):
+        owner[i0:i0 + k] = b
+    parent = list(range(len(blocks)))
 
-    Otherwise they are a cluster (a nearly defective eigenvalue, as the triple
-    pole of a Ritz controller): their eigenvectors are not determined, and
-    the modal form is not used.
-    """
-    if lam.size < 2:
-        return True
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
     gap = np.abs(lam[:, None] - lam[None, :])
-    conj = np.abs(lam[:, None] - np.conj(lam)[None, :]) == 0
     lim = 10.0 * (bounds[:, None] + bounds[None, :])
-    bad = (gap <= lim) & ~conj
-    np.fill_diagonal(bad, False)
-    return not bool(np.any(bad))
+    for i, j in zip(*np.nonzero(np.triu(gap <= lim, 1))):
+        a, b = find(int(owner[i])), find(int(owner[j]))
+        if a != b:
+            parent[a] = b
+    groups: dict[int, list[int]] = {}
+    for b in range(len(blocks)):
+        groups.setdefault(find(b), []).append(b)
+    return sorted(groups.values(), key=lambda g: blocks[g[0]][0])
+
+
+def _merge_clusters(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: np.ndarray, Aw: np.ndarray,
+                    blocks: list[tuple[int, int]], clusters: list[list[int]]):
+    """Replace each cluster's eigenvectors by an orthonormal basis of their span; its block of ``A_w`` is dense.
+
+    The states are permuted so that every cluster is contiguous. None when a
+    cluster's eigenvectors are numerically dependent (a defective
+    eigenvalue), whose span is then not determined.
+    """
+    cols: list[int] = []
+    new_blocks: list[tuple[int, int]] = []
+    for cl in clusters:
+        idx = [j for b in cl for j in range(blocks[b][0], blocks[b][0] + blocks[b][1])]
+        new_blocks.append((len(cols), len(idx)))
+        cols.extend(idx)
+    T2 = T[:, cols].copy()
+    for (i0, k), cl in zip(new_blocks, clusters):
+        if len(cl) == 1:
+            continue
+        Q, Rq = np.linalg.qr(T2[:, i0:i0 + k])
+        d = np.abs(np.diag(Rq))
+        if d.min() <= 1e-8 * d.max():
+            return None
+        T2[:, i0:i0 + k] = Q * np.sqrt(k)
+    try:
+        Ti2 = np.linalg.inv(T2)
+    except np.linalg.LinAlgError:
+        return None
+    Aw2 = np.zeros_like(Aw)
+    lam2 = np.empty(A.shape[0], dtype=complex)
+    for (i0, k), cl in zip(new_blocks, clusters):
+        sl = slice(i0, i0 + k)
+        if len(cl) == 1:
+            src = blocks[cl[0]][0]
+            Aw2[sl, sl] = Aw[src:src + k, src:src + k]
+        else:
+            Aw2[sl, sl] = Ti2[sl] @ A @ T2[:, sl]
+        lam2[sl] = np.linalg.eigvals(Aw2[sl, sl])
+        nb = float(np.linalg.norm(Ti2[sl] @ B))
+        nc = float(np.linalg.norm(C @ T2[:, sl]))
+        s = np.sqrt(nc / nb) if nb > 0 and nc > 0 else 1.0
+        if np.isfinite(s) and s > 0:
+            T2[:, sl] /= s
+            Ti2[sl] *= s
+    return T2, Ti2, Aw2, new_blocks, lam2
 
 
 def _given(data: StateSpaceData, lam: np.ndarray, bounds: np.ndarray) -> WorkingRealization:
@@ -262,15 +328,28 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
     R = A @ T - T @ Aw
     Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
     bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
-    if not _resolvably_distinct(lam, bounds):
-        lam2, bnd = _schur_bounds(A)
-        return _given(data, lam2, bnd)
+    clusters = _clusters(lam, bounds, blocks)
+    if len(clusters) < len(blocks):
+        merged = _merge_clusters(A, B, C, T, Aw, blocks, clusters)
+        if merged is None:
+            lam2, bnd = _schur_bounds(A)
+            return _given(data, lam2, bnd)
+        T, Ti, Aw, blocks, lam = merged
+        nTi = float(np.linalg.norm(Ti, 2))
+        cond = float(np.linalg.norm(T, 2)) * nTi
+        if not np.isfinite(cond) or cond > MODAL_COND_MAX:
+            lam2, bnd = _schur_bounds(A)
+            return _given(data, lam2, bnd)
+        R = A @ T - T @ Aw
+        Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
+        bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
     Bw, Cw = np.linalg.solve(T, B), C @ T         # a solve: its residual T B_w - B is at rounding level
     aT = np.abs(T)
     rB = float(np.linalg.norm(T @ Bw - B, 2)) + norm_bound(gamma(n + 1) * (aT @ np.abs(Bw) + np.abs(B)))
     rC = norm_bound(gamma(n) * (np.abs(C) @ aT))
     ws = StateSpaceData(np.ascontiguousarray(Aw), np.ascontiguousarray(Bw), np.ascontiguousarray(Cw), data.D.copy())
-    return WorkingRealization(ws, T, Ti, "modal", lam, bounds, cond, (rA, rB, rC, nTi), residual=(R, Rmag))
+    return WorkingRealization(ws, T, Ti, "modal", lam, bounds, cond, (rA, rB, rC, nTi), residual=(R, Rmag),
+                              blocks=tuple(blocks))
 
 
 def similarity_residuals(given: StateSpaceData, working: StateSpaceData, T: Any) -> dict[str, float]:
