@@ -17,11 +17,12 @@ from fractions import Fraction
 from typing import Any, Mapping
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..systems import StateSpaceData, symmetrize
 from .analysis import _EPS, _setup
 from .conditions import _spr_necessary, necessary_conditions
-from .decisions import DECISION_FACTOR, decide, gamma
+from .decisions import DECISION_FACTOR, EPS, decide, gamma
 from .markov import cb_symmetry
 from .realization import hidden_mode_test
 from .reduction import feedthrough_split
@@ -345,20 +346,23 @@ class _KYPBlocks:
 
 
 def _check_equality(t: _Tally, b: _KYPBlocks, B: np.ndarray, C: np.ndarray, W2: np.ndarray, eq_rtol: float) -> None:
-    """``(P B - C') W2 = 0``, measured after the Jacobi scaling of ``P``.
+    """``(P B - C') W2 = 0``, measured after the Jacobi scaling of ``P``, channel by channel.
 
-    The scaled relative residual must be at most ``eq_rtol`` plus
+    The scaled relative residual of every column (channel) must be at most ``eq_rtol`` plus
     :data:`~lmispr.certify.decisions.DECISION_FACTOR` times the relative
     rounding bound ``gamma_(n+1) (|P| |B W2| + |C' W2|)`` of forming it.
     """
     E2 = b.E @ W2
     C2t = C.T @ W2
     t.margins["PB_residual_rel"] = float(np.linalg.norm(E2, 2) / max(b.nC, 1e-300))
-    den = float(np.linalg.norm(b.sP[:, None] * C2t, 2))
-    res = float(np.linalg.norm(b.sP[:, None] * E2, 2)) / max(den, 1e-300)
+    # per channel: column j of the residual against column j of C' W2 (and its own rounding bound)
+    den = np.maximum(np.linalg.norm(b.sP[:, None] * C2t, axis=0), 1e-300)
+    res = np.linalg.norm(b.sP[:, None] * E2, axis=0) / den
     n = b.Ps.shape[0]
     rnd = gamma(n + 1) * (np.abs(b.Ps) @ np.abs(B @ W2) + np.abs(C2t))
-    rnd_rel = float(np.linalg.norm(b.sP[:, None] * rnd, 2)) / max(den, 1e-300)
+    rnd_rel = np.linalg.norm(b.sP[:, None] * rnd, axis=0) / den
+    j = int(np.argmax(res - DECISION_FACTOR * rnd_rel))
+    res, rnd_rel = float(res[j]), float(rnd_rel[j])
     t.margins["PB_residual_scaled"] = res
     t.margins["PB_residual_rounding"] = rnd_rel
     lim = eq_rtol + DECISION_FACTOR * rnd_rel
@@ -525,6 +529,28 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     return {"certificate_transfers": bool(margin > move), "transfer_margin": margin, "transfer_perturbation": move}
 
 
+def _consistency(P: np.ndarray, Pw: np.ndarray, T: np.ndarray) -> tuple[float, float]:
+    """``||S (P - T^-T P_w T^-1) S||`` with ``S = diag(P)^-1/2``, and the limit ``1e-8 + 100 eps cond(T)``.
+
+    The Jacobi scaling makes the comparison relative entry by entry (``P`` is
+    positive definite, so its diagonal carries its size), which a 1 % change
+    of ``P`` cannot pass however ill-conditioned ``T`` is.
+    """
+    d = np.diag(P)
+    if P.shape != Pw.shape or np.any(d <= 0) or not np.all(np.isfinite(P)):
+        return np.inf, 0.0
+    try:
+        lu = sla.lu_factor(T)
+        X = sla.lu_solve(lu, Pw, trans=1)                       # T^-T P_w
+        Pm = sla.lu_solve(lu, X.T, trans=1).T                   # T^-T P_w T^-1
+    except (np.linalg.LinAlgError, ValueError):
+        return np.inf, 0.0
+    s = 1.0 / np.sqrt(d)
+    res = float(np.linalg.norm(s[:, None] * (P - Pm) * s[None, :], 2))
+    cond = float(np.linalg.cond(T))
+    return res, 1e-8 + 100.0 * EPS * cond
+
+
 def _equality_data_rtol(system: StateSpaceData, working: StateSpaceData, null_dim: int) -> float:
     """The residual of ``(P B - C') W2 = 0`` that the data's own ``C2 B2`` forces, relative.
 
@@ -559,8 +585,7 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     ``P`` is then checked on ``system`` as well: when that passes,
     ``info["P_checked_in_given"]`` is True; when the given coordinates are
     too ill-conditioned for it, ``P`` must instead equal
-    ``T^-T P_working T^-1`` (``T' P T = P_working`` to ``1e-8`` of the
-    magnitudes). Returns ``(ok, margins, info)``: the margins of the check
+    ``T^-T P_working T^-1`` (Jacobi-scaled, see :func:`_consistency`). Returns ``(ok, margins, info)``: the margins of the check
     that decided (the working realization's when there is one) and the
     diagnostics (``failures``, ``similarity_residuals``, the transfer test
     of :func:`_transfer` for strict certificates).
@@ -595,12 +620,10 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     info["P_checked_in_given"] = bool(chk_g is not None and chk_g.ok)
     if chk_g is not None and not chk_g.ok:
         info["given_check_failures"] = list(chk_g.failures)
-        Pm = np.asarray(P, dtype=float)
-        mag = float(np.linalg.norm(np.abs(T).T @ np.abs(Pm) @ np.abs(T)))
-        cons = float(np.linalg.norm(T.T @ Pm @ T - Pw)) / max(mag, 1e-300)
+        cons, lim_c = _consistency(np.asarray(P, dtype=float), Pw, T)
         info["P_consistency"] = cons
-        if not cons <= 1e-8:
-            fails.append(f"P is not T^-T P_working T^-1 (relative residual {cons:.3g})")
+        if not cons <= lim_c:
+            fails.append(f"P is not T^-T P_working T^-1 (Jacobi-scaled residual {cons:.3g} > {lim_c:.3g})")
     elif chk_g is None:
         fails.append("no certificate P for the given coordinates")
     if strict and not fails:

@@ -6,14 +6,23 @@ from typing import Any
 
 import numpy as np
 
-from ..systems import as_real_number, as_statespace_data
+from ..systems import StateSpaceData, as_real_number, as_statespace_data
 from .analysis import DEFAULTS
-from .exact import spr_test
-from .realization import scale_realization
+from .decisions import EPS, norm_bound
+from .exact import _spr_analysis, spr_test
+from .working import WorkingRealization, working_realization
 
 __all__ = [
     "spr_margin",
 ]
+
+
+def _shifted(work: WorkingRealization, e: float) -> tuple[StateSpaceData, WorkingRealization]:
+    """The working realization of ``G(s - e)``: ``A_w + e I`` (the similarity is unchanged)."""
+    W = work.system
+    sh = StateSpaceData(W.A + e * np.eye(W.nstates), W.B, W.C, W.D)
+    return sh, WorkingRealization(sh, np.eye(W.nstates), np.eye(W.nstates), work.kind, work.eigenvalues + e,
+                                  work.eigenvalue_bounds, 1.0, trivial=True, blocks=work.blocks)
 
 
 def spr_margin(sys: Any, *, rtol: float = 1e-6, **tolerances: float) -> float:
@@ -25,8 +34,14 @@ def spr_margin(sys: Any, *, rtol: float = 1e-6, **tolerances: float) -> float:
     would make ``G`` SPR, and ``-inf`` means that no shift does (for example
     ``D + D'`` not positive semidefinite, or ``CB`` not symmetric positive
     definite). For a static gain the margin is ``inf`` if ``D + D' > 0``.
-    Computed by bisection with the exact test (:func:`lmispr.certify.exact.spr_test`)
-    to ``rtol`` relative to ``||A||``; tolerances as in :func:`certify_spr`.
+
+    Computed by bracketing and bisection with the exact test
+    (:func:`lmispr.certify.exact.spr_test`) on the working realization
+    (computed once; the shift commutes with the similarity), to ``rtol``
+    relative to the margin itself: a small margin is resolved (by geometric
+    steps first) down to the resolution of the spectrum, ``4 eps rho(A)``,
+    below which 0 is returned. Tolerances as in
+    :func:`certify_spr`.
 
     Examples
     --------
@@ -35,6 +50,8 @@ def spr_margin(sys: Any, *, rtol: float = 1e-6, **tolerances: float) -> float:
     2.0
     >>> round(spr_margin(([[-1.0, 0.0], [0.0, -3.0]], [[1.0], [1.0]], [[1.0, 1.0]])), 4)  # limited by the pole
     1.0
+    >>> float(f"{spr_margin(([[-1e-7]], [[1.0]], [[1.0]], [[1.0]])):.6g}")      # 1 + 1/(s + 1e-7)
+    1e-07
     """
     data = as_statespace_data(sys, "sys", square=True)
     rtol = as_real_number(rtol, "rtol", positive=True)
@@ -42,21 +59,31 @@ def spr_margin(sys: Any, *, rtol: float = 1e-6, **tolerances: float) -> float:
     for k in ht:
         if k not in DEFAULTS:
             raise TypeError(f"unknown tolerance {k!r}; expected one of {', '.join(DEFAULTS)}")
-    A, B, C, D = data.A, data.B, data.C, data.D
-    n = A.shape[0]
+    n = data.nstates
     if n == 0:
         return float("inf") if spr_test(data, **ht).holds else float("-inf")
-    eye = np.eye(n)
+    work = working_realization(data)
 
     def ok(e: float) -> bool:
-        return spr_test((A + e * eye, B, C, D), **ht).holds is True
+        sh, w = _shifted(work, e)
+        return _spr_analysis(sh, ht, want_schur=False, work=w).holds is True
 
-    alpha = float(np.max(np.linalg.eigvals(A).real))
-    sd, sc = scale_realization(data)
-    scale = max(float(np.linalg.norm(sd.A, 1)) * sc.c, 1e-300)
+    alpha = float(np.max(work.eigenvalues.real))
+    rho = float(np.max(np.abs(work.eigenvalues)))
+    scale = rho if rho > 0 else max(norm_bound(data.A), 1.0)
+    floor = 4.0 * EPS * scale
     hi = -alpha
     if ok(0.0):
         lo = 0.0
+        e = hi
+        for _ in range(200):           # geometric steps down to the margin (or to the floor)
+            e *= 0.5
+            if e < floor:
+                return 0.0
+            if ok(e):
+                lo = e
+                break
+            hi = e
     else:
         step = max(1e-3 * scale, abs(alpha))
         lo = None
@@ -69,7 +96,7 @@ def spr_margin(sys: Any, *, rtol: float = 1e-6, **tolerances: float) -> float:
             e *= 2.0
         if lo is None:
             return float("-inf")
-    while hi - lo > rtol * scale:
+    while hi - lo > max(rtol * abs(lo), floor):
         mid = 0.5 * (lo + hi)
         if ok(mid):
             lo = mid

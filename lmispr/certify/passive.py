@@ -147,16 +147,21 @@ def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: f
 def _hurwitz_blocks(work: WorkingRealization) -> np.ndarray:
     """Per state: is its block of ``A_w`` Hurwitz beyond the rounding of its own eigenvalues?
 
-    The split is a property of the working realization itself (the
-    certificate is checked there), so the bounds are those of its blocks:
-    ``4 eps |lambda|`` for the normal ``1 x 1`` and ``2 x 2`` blocks, the
-    block's eigenvector condition times ``gamma_4k ||A_k||`` for a cluster
-    block. A block of the given coordinates (no modal form) is one block.
+    The bounds are those of the blocks themselves (``4 eps |lambda|`` for the
+    normal ``1 x 1`` and ``2 x 2`` blocks, the block's eigenvector condition
+    times ``gamma_4k ||A_k||`` for a cluster block), or, if larger, the
+    eigenvalue's error as one of the given system, capped at
+    ``max(0.1 |lambda|, gamma_(n+2) rho(A))`` (a larger bound says nothing
+    about the side of the axis): an undamped mode of rotated stiff data,
+    computed at ``-2e-7`` with a bound of ``4e-6``, and a zero at DC of a
+    reduced system, computed as ``-2e-16``, are on the axis. A block of the given coordinates (no modal
+    form) is one block.
     """
     A = work.system.A
     n = A.shape[0]
     blocks = work.blocks or ((0, n),)
     out = np.zeros(n, dtype=bool)
+    rho = float(np.max(np.abs(work.eigenvalues))) if n else 0.0
     for i0, k in blocks:
         Ak = A[i0:i0 + k, i0:i0 + k]
         lam, V = np.linalg.eig(Ak)
@@ -165,6 +170,10 @@ def _hurwitz_blocks(work: WorkingRealization) -> np.ndarray:
         else:
             kap = float(np.linalg.cond(V)) if np.all(np.isfinite(V)) else np.inf
             bnd = kap * gamma(4 * k) * norm_bound(Ak) * np.ones(k)
+        # plus the error of the eigenvalue as one of the given system (capped at rounding of the spectral radius)
+        given = float(np.max(work.eigenvalue_bounds[i0:i0 + k]))
+        cap = max(0.1 * float(np.min(np.abs(lam))), gamma(n + 2) * rho)
+        bnd = np.maximum(bnd, min(given, cap))
         out[i0:i0 + k] = bool(np.all(-lam.real > bnd))
     return out
 

@@ -171,6 +171,30 @@ def _real_basis(lam: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return T, Aw, blocks
 
 
+#: Up to this order the residual ``A T - T A_w`` is computed in extended precision (``numpy.longdouble``).
+EXTENDED_MAX_N = 150
+
+
+def _residual(A: np.ndarray, T: np.ndarray, Aw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``R = A T - T A_w`` and an elementwise bound on the rounding error of computing it.
+
+    For ``n <= EXTENDED_MAX_N`` the products are formed in ``numpy.longdouble``
+    (64-bit significand on x86), so the bound is that much smaller than the
+    residual itself and the eigenvalue bounds reflect the accuracy of the
+    decomposition, not of the check; elsewhere (or where ``longdouble`` is
+    double) in double precision with ``gamma_(n+2)``.
+    """
+    n = A.shape[0]
+    mag = np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw)
+    ld = np.longdouble
+    if n <= EXTENDED_MAX_N and np.finfo(ld).eps < EPS:
+        Rl = A.astype(ld) @ T.astype(ld) - T.astype(ld) @ Aw.astype(ld)
+        R = Rl.astype(float)
+        k = (n + 2) * float(np.finfo(ld).eps)
+        return R, (k / (1.0 - k)) * mag + EPS * np.abs(R)
+    return A @ T - T @ Aw, gamma(n + 2) * mag
+
+
 def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndarray, blocks: list[tuple[int, int]],
                        R: np.ndarray, Rmag: np.ndarray) -> tuple[np.ndarray, float]:
     """First-order error bounds ``||Ti_k|| (||A T_k - T_k L_k|| + rounding)`` per eigenvalue, and ``r_A``."""
@@ -325,8 +349,7 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
     if not np.isfinite(cond) or cond > MODAL_COND_MAX:
         lam2, bnd = _schur_bounds(A)
         return _given(data, lam2, bnd)
-    R = A @ T - T @ Aw
-    Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
+    R, Rmag = _residual(A, T, Aw)
     bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
     clusters = _clusters(lam, bounds, blocks)
     if len(clusters) < len(blocks):
@@ -340,8 +363,7 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
         if not np.isfinite(cond) or cond > MODAL_COND_MAX:
             lam2, bnd = _schur_bounds(A)
             return _given(data, lam2, bnd)
-        R = A @ T - T @ Aw
-        Rmag = gamma(n + 2) * (np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw))
+        R, Rmag = _residual(A, T, Aw)
         bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
     Bw, Cw = np.linalg.solve(T, B), C @ T         # a solve: its residual T B_w - B is at rounding level
     aT = np.abs(T)

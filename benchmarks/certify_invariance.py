@@ -1,0 +1,207 @@
+"""Benchmark: realization-invariant certification, its corpus verdicts and its timings.
+
+Run: python benchmarks/certify_invariance.py corpus [--size full] [--methods auto pr lmi ispassive]
+                                                    [--lmi-max-n 40] [--ispassive-max-n 40] [--timeout 120]
+     python benchmarks/certify_invariance.py timing [--sizes 20 50 100 200 1000] [--repeats 3]
+     python benchmarks/certify_invariance.py chain [--masses 10 30 100]
+
+``corpus`` runs the seeded invariance corpus of ``tests/invariance_corpus.py``
+(KYP-constructed SPR systems under dense similarities of condition 1e2 to
+1e6, lightly damped collocated structures in modal and physical coordinates,
+stiff spectra, mass-spring chains, and their twins that are not SPR) with
+``certify_spr`` (``auto`` and ``lmi``), ``certify_pr`` and python-control's
+``ispassive`` (non-strict, unverified; in a subprocess with a time limit), and
+prints per method and family the false certificates, false refutations and
+inconclusive verdicts, whether every CERTIFIED verdict's certificate passes
+``verify()``, and the median and largest times.
+
+``timing`` prints the median wall time of ``certify_spr`` (verdict plus
+verified certificate) for KYP-constructed systems, D = 0, m = 2, in
+coordinates of condition 1e6, and, next to it, one dense ``scipy.linalg.eigvals``
+of the 2n x 2n Hamiltonian of the same system (the reference of the n = 1000
+target).
+
+``chain`` times the mass-spring chain in physical coordinates: SPR with
+D = 0.01, and with D = 0 PR (certify_pr) and not SPR (certify_spr).
+
+Timings depend on BLAS threading (set OPENBLAS_NUM_THREADS=1) and on the load
+of the machine; the environment is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import platform
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from invariance_corpus import corpus, dense_similarity, kyp_system, mass_spring_chain, transform  # noqa: E402
+
+
+def _ispassive_worker(mats, q):
+    import control
+
+    t = time.perf_counter()
+    try:
+        res = bool(control.ispassive(control.ss(*mats)))
+    except Exception as exc:        # noqa: BLE001 - a failure of the anchor is reported, not raised
+        res = f"error: {type(exc).__name__}"
+    q.put((time.perf_counter() - t, res))
+
+
+def ispassive(mats, timeout: float):
+    """``control.ispassive`` in a subprocess: ``(seconds, result)``, ``(None, None)`` on time-out."""
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_ispassive_worker, args=(mats, q))
+    p.start()
+    p.join(timeout)
+    if p.is_alive():
+        p.terminate()
+        p.join()
+        return None, None
+    return q.get() if not q.empty() else (float("nan"), None)
+
+
+def _classify(verdict: str, truth: bool) -> str:
+    if verdict == "certified":
+        return "ok" if truth else "false_certificate"
+    if verdict == "refuted":
+        return "ok" if not truth else "false_refutation"
+    return "inconclusive"
+
+
+def run_corpus(args) -> None:
+    from lmispr.certify import certify_pr, certify_spr
+
+    cases = corpus(args.size)
+    print(f"# {len(cases)} cases ({args.size}), methods {args.methods}")
+    tally: dict = defaultdict(lambda: defaultdict(int))
+    fam: dict = defaultdict(lambda: defaultdict(int))
+    times: dict = defaultdict(list)
+    unverified = defaultdict(int)
+    for c in cases:
+        row = [f"{c.name:38s} n={c.n:3d} spr={int(c.spr)} pr={int(c.pr)}"]
+        for meth in args.methods:
+            if meth in ("lmi",) and c.n > args.lmi_max_n or meth == "ispassive" and c.n > args.ispassive_max_n:
+                row.append(f"{meth}:-")
+                continue
+            t = time.perf_counter()
+            if meth == "ispassive":
+                dt, res = ispassive(c.sys, args.timeout)
+                out = ("inconclusive" if not isinstance(res, bool) else
+                       ("ok" if res == c.pr else ("false_certificate" if res else "false_refutation")))
+                tag = "timeout" if dt is None else str(res)
+                dt = args.timeout if dt is None else dt
+            else:
+                truth = c.pr if meth == "pr" else c.spr
+                if meth == "pr":
+                    r = certify_pr(c.sys, time_limit=args.timeout)
+                else:
+                    r = certify_spr(c.sys, method=meth, time_limit=args.timeout)
+                dt = time.perf_counter() - t
+                out = _classify(r.verdict.value, truth)
+                tag = f"{r.verdict.value[:4]},{r.reason}"
+                if r.verdict.value != "inconclusive" and not r.verify():
+                    unverified[meth] += 1
+                    tag += ",VERIFY-FAILED"
+            tally[meth][out] += 1
+            fam[(meth, c.family)][out] += 1
+            times[meth].append(dt)
+            row.append(f"{meth}:{out}({tag},{dt:.2f}s)")
+        print("  ".join(row), flush=True)
+    print("\n| method | cases | false certificates | false refutations | inconclusive | verify() failures "
+          "| median s | max s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for meth in args.methods:
+        t = tally[meth]
+        total = sum(t.values())
+        ts = times[meth]
+        print(f"| {meth} | {total} | {t['false_certificate']} | {t['false_refutation']} | {t['inconclusive']} | "
+              f"{unverified[meth] if meth != 'ispassive' else '-'} | "
+              f"{np.median(ts) if ts else float('nan'):.3f} | {max(ts) if ts else float('nan'):.2f} |")
+    print("\nper family (ok / false certificate / false refutation / inconclusive):")
+    for (meth, f), t in sorted(fam.items()):
+        print(f"  {meth:9s} {f:15s} {t['ok']:3d} / {t['false_certificate']} / {t['false_refutation']} / "
+              f"{t['inconclusive']}")
+
+
+def _median(f, repeats: int):
+    ts, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = f()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts)), out
+
+
+def run_timing(args) -> None:
+    import scipy.linalg as sla
+
+    from lmispr.certify import certify_spr
+    from lmispr.certify.exact import hamiltonian_matrix
+
+    print(f"{'n':>5} {'cond':>6} {'certify_spr [s]':>16} {'eig(2n H) [s]':>14} {'ratio':>6}   verdict")
+    for n in args.sizes:
+        rng = np.random.default_rng(1000 + n)
+        base = kyp_system(n, args.inputs, rng, feedthrough=args.feedthrough)
+        T, Ti = dense_similarity(n, args.cond, rng)
+        sys_ = transform(base, T, Ti)
+        tc, c = _median(lambda: certify_spr(sys_), args.repeats)
+        ok = c.verdict.value == "certified" and c.verify()
+        A, B, C, D = base
+        Dh = D if args.feedthrough else np.eye(args.inputs)     # any definite feedthrough: the size is what counts
+        H = hamiltonian_matrix(A, B, C, Dh)
+        te, _ = _median(lambda: sla.eigvals(H), args.repeats)
+        print(f"{n:>5} {args.cond:>6.0e} {tc:>16.3f} {te:>14.3f} {tc / te:>6.2f}   "
+              f"{c.verdict.value}{'' if ok else ' (NOT VERIFIED)'} by {c.solver.get('name')}", flush=True)
+
+
+def run_chain(args) -> None:
+    from lmispr.certify import certify_pr, certify_spr
+
+    print(f"{'masses':>6} {'D':>5} {'test':>12} {'verdict':>13} {'reason':>28} {'seconds':>8} verify")
+    for N in args.masses:
+        for d, f, name in ((0.01, certify_spr, "certify_spr"), (0.0, certify_pr, "certify_pr"),
+                           (0.0, certify_spr, "certify_spr")):
+            sys_ = mass_spring_chain(N, d=d)
+            t, c = _median(lambda: f(sys_), args.repeats)
+            print(f"{N:>6} {d:>5} {name:>12} {c.verdict.value:>13} {c.reason:>28} {t:>8.3f} {c.verify()}",
+                  flush=True)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    a = sub.add_parser("corpus")
+    a.add_argument("--size", choices=("default", "full"), default="full")
+    a.add_argument("--methods", nargs="+", default=["auto", "pr", "lmi", "ispassive"])
+    a.add_argument("--lmi-max-n", type=int, default=40)
+    a.add_argument("--ispassive-max-n", type=int, default=40)
+    a.add_argument("--timeout", type=float, default=120.0)
+    b = sub.add_parser("timing")
+    b.add_argument("--sizes", type=int, nargs="+", default=[20, 50, 100, 200, 1000])
+    b.add_argument("--inputs", type=int, default=2)
+    b.add_argument("--cond", type=float, default=1e6)
+    b.add_argument("--feedthrough", action="store_true")
+    b.add_argument("--repeats", type=int, default=3)
+    c = sub.add_parser("chain")
+    c.add_argument("--masses", type=int, nargs="+", default=[10, 30, 100])
+    c.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    threads = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, threads {threads}, "
+          f"load {os.getloadavg()[0]:.1f}")
+    {"corpus": run_corpus, "timing": run_timing, "chain": run_chain}[args.what](args)
+
+
+if __name__ == "__main__":
+    main()
