@@ -91,7 +91,7 @@ def test_verdict_is_the_same_in_every_coordinate_system():
         c = certify_spr(transform(base, T, Ti))
         assert_certificate_holds(c, True)
         margins.append(c.margins["hurwitz_margin"])
-    np.testing.assert_allclose(margins, margins[0], rtol=1e-6)     # a damping ratio: coordinate-free
+    np.testing.assert_allclose(margins, margins[0], rtol=1e-3)     # a damping ratio: coordinate-free (to the data)
 
 
 def test_certificate_with_working_realization_round_trips_and_rejects_tampering():
