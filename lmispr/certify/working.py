@@ -197,18 +197,47 @@ def _residual(A: np.ndarray, T: np.ndarray, Aw: np.ndarray) -> tuple[np.ndarray,
 
 def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndarray, blocks: list[tuple[int, int]],
                        R: np.ndarray, Rmag: np.ndarray) -> tuple[np.ndarray, float]:
-    """First-order error bounds ``||Ti_k|| (||A T_k - T_k L_k|| + rounding)`` per eigenvalue, and ``r_A``."""
+    """Error estimates of the eigenvalues of ``A`` as those of ``A_w`` per block, and ``r_A``.
+
+    ``A = T (A_w + F) T^-1`` with ``F = T^-1 R``. A posteriori, the
+    eigenvalues of block ``k`` move by about ``||F_kk||`` (the diagonal
+    block, computed) plus the rounding of ``R`` seen through the block's left
+    basis, ``||(T^-1)_k|| ||Rmag_k||``, plus the second-order coupling
+    ``||F_k,rest|| ||F_rest,k|| / gap_k`` to the other blocks. That needs
+    ``R`` below its rounding noise, which holds when it is computed in
+    extended precision (:data:`EXTENDED_MAX_N`). Beyond that order, where
+    ``R`` computed in double is noise for ill-conditioned coordinates, the
+    LAPACK approximate bound ``eps ||A||_1 kappa_k`` is used instead, with
+    ``kappa_k = ||(T^-1)_k|| ||T_k||`` (LAPACK Users' Guide, the error bounds
+    of ``xGEEV``). A cluster block multiplies the first-order part by the
+    condition of its own eigenvector basis. These are first-order estimates,
+    not enclosures.
+    """
     n = A.shape[0]
+    extended = n <= EXTENDED_MAX_N and np.finfo(np.longdouble).eps < EPS
+    F = Ti @ R if extended else None
+    nA1 = float(np.abs(A).sum(axis=0).max()) if n else 0.0
+    lam = np.concatenate([np.linalg.eigvals(Aw[i0:i0 + k, i0:i0 + k]) for i0, k in blocks]) if n else np.zeros(0)
     out = np.empty(n)
     for i0, k in blocks:
         sl = slice(i0, i0 + k)
         left = float(np.linalg.norm(Ti[sl], 2))
-        res = float(np.linalg.norm(R[:, sl], 2)) + norm_bound(Rmag[:, sl])
         kappa = 1.0
         if k > 2:            # a cluster block: the condition of its own eigenvector basis
             _, Vc = np.linalg.eig(Aw[sl, sl])
             kappa = float(np.linalg.cond(Vc)) if np.all(np.isfinite(Vc)) else np.inf
-        out[sl] = kappa * left * res
+        if not extended:
+            out[sl] = kappa * EPS * nA1 * left * float(np.linalg.norm(T[:, sl], 2))
+            continue
+        first = float(np.linalg.norm(F[sl, sl], 2)) + left * norm_bound(Rmag[:, sl])
+        rest = np.ones(n, dtype=bool)
+        rest[sl] = False
+        second = 0.0
+        if np.any(rest):
+            gap = float(np.min(np.abs(lam[sl][:, None] - lam[rest][None, :])))
+            coupling = float(np.linalg.norm(F[sl][:, rest], 2) * np.linalg.norm(F[rest][:, sl], 2))
+            second = coupling / gap if gap > 0 else np.inf
+        out[sl] = kappa * first + second
     return out, float(np.linalg.norm(R, 2)) + norm_bound(Rmag)
 
 
