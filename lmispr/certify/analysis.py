@@ -153,7 +153,8 @@ def _setup(sys: Any, strict: bool, tols: Mapping[str, Any], work: WorkingRealiza
     if work is None:
         work = working_realization(data)
     scaled, scaling = scale_realization(work.system, balance=work.kind == "given")
-    ev = FrequencyEvaluator(scaled.A, scaled.B, scaled.C, scaled.D)
+    ev = FrequencyEvaluator(scaled.A, scaled.B, scaled.C, scaled.D,
+                            blocks=work.blocks if work.kind == "modal" else None)
     an = _Analysis(data, work, scaled, scaling, ev, _tols(tols), strict)
     an.evidence["working_realization"] = work.kind
     an.evidence["similarity_condition"] = float(work.cond)

@@ -22,7 +22,7 @@ import scipy.linalg as sla
 from ..systems import StateSpaceData, symmetrize
 from .analysis import _EPS, _setup
 from .conditions import _spr_necessary, necessary_conditions
-from .decisions import DECISION_FACTOR, EPS, decide, gamma
+from .decisions import DECISION_FACTOR, EPS, decide, gamma, norm_bound
 from .markov import cb_symmetry
 from .realization import hidden_mode_test
 from .reduction import feedthrough_split
@@ -405,9 +405,10 @@ def _check_nonstrict_kyp(t: _Tally, b: _KYPBlocks, B: np.ndarray, split: Any, pr
                        f"{lmax / nMs:.3g} > {pr_rtol:g})")
 
 
-def _eigen_refutation(s: StateSpaceData, ev: Mapping[str, Any], reason: str, htol: float) -> bool:
-    """Re-decide an eigenvalue witness from a fresh working realization of ``s``."""
-    work = working_realization(s)
+def _eigen_refutation(s: StateSpaceData, ev: Mapping[str, Any], reason: str, htol: float,
+                      work: Any = None) -> bool:
+    """Re-decide an eigenvalue witness from a fresh working realization of ``s`` (or ``work``)."""
+    work = working_realization(s) if work is None else work
     lam = complex(float(ev["eigenvalue_real"]), float(ev["eigenvalue_imag"]))
     eig, bnd = work.eigenvalues, work.eigenvalue_bounds
     if eig.size == 0:
@@ -428,7 +429,7 @@ def _eigen_refutation(s: StateSpaceData, ev: Mapping[str, Any], reason: str, hto
 
 
 def _frequency_refutation(s: StateSpaceData, ev: Mapping[str, Any], strict: bool,
-                          tolerances: Mapping[str, float]) -> bool:
+                          tolerances: Mapping[str, float], work: Any = None) -> bool:
     """Re-decide a frequency witness: dense solves with error bounds (see :func:`frequency_decision`)."""
     tol = float(tolerances["tol"])
     w = float(ev["omega"])
@@ -437,7 +438,7 @@ def _frequency_refutation(s: StateSpaceData, ev: Mapping[str, Any], strict: bool
         lam = float(np.linalg.eigvalsh(R)[0])
         nR = float(np.linalg.norm(R, 2))
         return bool(lam <= tol * nR if strict else lam < -tol * max(nR, 1.0))
-    an = _setup(s, strict, tolerances)
+    an = _setup(s, strict, tolerances, work)
     src = "zero_of_G"
     if ev.get("metric") == "reduced":
         if not _spr_necessary(an) or an.ev_r is None:
@@ -445,16 +446,18 @@ def _frequency_refutation(s: StateSpaceData, ev: Mapping[str, Any], strict: bool
         src = ""
     m = frequency_decision(an, float(an.scaling.omega_to_scaled(w)), src)
     thr = 2.0 * tol * m["nmag"] if strict else -2.0 * tol * m["mu"]
-    return decide(m["lam"], thr, m["bound"]).holds is False
+    return decide(m["lam"], thr, m["bound"], estimate=m["estimate"]).holds is False
 
 
 def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict: bool,
-                     tolerances: Mapping[str, float]) -> bool:
+                     tolerances: Mapping[str, float], work: Any = None) -> bool:
     """Recompute the witness of a refutation (``evidence`` as stored by the certifier) from ``system``.
 
     ``tolerances`` holds the tolerances of the exact test (``tol``,
     ``hurwitz_tol``, ``axis_tol``, ``feedthrough_tol``). True when the witness
     still shows the violation, decided against its rounding-error bound
+    (``work``: a working realization of ``system`` already computed, to
+    save its cost; by default a fresh one)
     (:mod:`lmispr.certify.decisions`): an eigenvalue from a fresh working
     realization with its bound, the Hermitian part at ``omega`` by dense
     solves with the bound of
@@ -473,7 +476,7 @@ def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict
     reason = ev.get("reason")
     try:
         if reason in ("not_hurwitz", "unstable", "hidden_marginal_mode"):
-            return _eigen_refutation(s, ev, str(reason), float(tolerances["hurwitz_tol"]))
+            return _eigen_refutation(s, ev, str(reason), float(tolerances["hurwitz_tol"]), work)
         if reason == "feedthrough_not_psd":
             if "channel_scaling" in ev:
                 # the witness is a congruence S (D + D') S with a negative eigenvalue (same inertia)
@@ -482,7 +485,7 @@ def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict
                 return bool(np.linalg.eigvalsh(0.5 * (Rs + Rs.T))[0] < float(ev["threshold"]))
             return bool(np.linalg.eigvalsh(s.D + s.D.T)[0] < float(ev["threshold"]))
         if reason in ("hermitian_part_not_positive_definite", "hermitian_part_negative"):
-            return _frequency_refutation(s, ev, strict, tolerances)
+            return _frequency_refutation(s, ev, strict, tolerances, work)
         if reason in ("cb_not_symmetric", "cb_not_positive_definite", "high_frequency_condition",
                       "zero_not_in_open_lhp"):
             r = necessary_conditions(s, strict=strict, **dict(tolerances))
@@ -516,10 +519,10 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     fB = res["B"] * float(np.linalg.norm(aT @ np.abs(working.B) + np.abs(B)))
     fC = res["C"] * float(np.linalg.norm(np.abs(C) @ aT + np.abs(working.C)))
     try:
-        nTi = float(np.linalg.norm(np.linalg.inv(T), 2))
+        nTi = norm_bound(np.linalg.inv(T))
     except np.linalg.LinAlgError:
         return {"certificate_transfers": False}
-    nP = float(np.linalg.norm(P_w, 2))
+    nP = norm_bound(P_w)
     move = 2.0 * nP * nTi * fA + 2.0 * (nP * nTi * fB + fC)
     split = feedthrough_split(working.D, null_dim)
     E1 = (P_w @ working.B - working.C.T) @ split.W1
@@ -546,8 +549,8 @@ def _consistency(P: np.ndarray, Pw: np.ndarray, T: np.ndarray) -> tuple[float, f
     except (np.linalg.LinAlgError, ValueError):
         return np.inf, 0.0
     s = 1.0 / np.sqrt(d)
-    res = float(np.linalg.norm(s[:, None] * (P - Pm) * s[None, :], 2))
-    cond = float(np.linalg.cond(T))
+    res = norm_bound(s[:, None] * (P - Pm) * s[None, :])
+    cond = float(np.linalg.norm(T) * np.linalg.norm(sla.lu_solve(lu, np.eye(T.shape[0]))))
     return res, 1e-8 + 100.0 * EPS * cond
 
 

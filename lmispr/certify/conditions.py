@@ -12,7 +12,7 @@ from ..systems import symmetrize
 from .analysis import _EPS, AxisTest, _Analysis, _result, _setup
 from .decisions import decide, gamma, norm_bound
 from .frequency import FrequencyEvaluator
-from .markov import cb_definiteness, cb_symmetry, high_frequency_matrix, jacobi_min_eig
+from .markov import cb_definiteness, cb_symmetry, high_frequency_estimate, high_frequency_matrix, jacobi_min_eig
 from .realization import hidden_mode_test
 from .reduction import feedthrough_split, spr_reduction
 
@@ -184,8 +184,8 @@ def _spr_necessary(an: _Analysis) -> bool:
         if not _zeros(an, zeroed):
             return False
     Rr, E, Mag = high_frequency_matrix(an.given, split)
-    v, e = jacobi_min_eig(Rr, E, Mag)
-    d = decide(v, tol, e)
+    v, e, est = jacobi_min_eig(Rr, E, Mag, high_frequency_estimate(an.given, split, Mag))
+    d = decide(v, tol, e, estimate=est)
     an.evidence.update(d.evidence("hf_min_eig"))
     if d.holds is False:
         an.holds = None if zeroed else False

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EPS", "DECISION_FACTOR", "gamma", "norm_bound", "product_magnitude", "sym_eig_bound",
+__all__ = ["EPS", "DECISION_FACTOR", "gamma", "gamma_estimate", "norm_bound", "product_magnitude", "sym_eig_bound",
            "Decision", "decide"]
 
 #: Unit roundoff of IEEE double precision (``numpy.finfo(float).eps``).
@@ -133,8 +133,33 @@ class Decision:
                 f"{name}_error_bound": float(self.bound)}
 
 
-def decide(value: float, threshold: float, bound: float, factor: float = DECISION_FACTOR) -> Decision:
+def gamma_estimate(k: float) -> float:
+    """``min(gamma_k, 4 sqrt(k) eps)``: a realistic estimate of the relative error of a sum of ``k`` products.
+
+    With random rounding errors the error of an inner product of length ``k``
+    grows like ``sqrt(k) eps`` (Higham and Mary, SIAM J. Sci. Comput. 2019),
+    not like the worst case ``gamma_k``; for short sums the worst case is
+    kept. Used only to keep a refutation from resting on a pessimistic bound
+    (see :func:`decide`).
+
+    Examples
+    --------
+    >>> round(gamma_estimate(100) / EPS, 6), gamma_estimate(4) == gamma(4)
+    (40.0, True)
+    """
+    k = max(float(k), 1.0)
+    return min(gamma(k), 4.0 * float(np.sqrt(k)) * EPS)
+
+
+def decide(value: float, threshold: float, bound: float, factor: float = DECISION_FACTOR,
+           estimate: float | None = None) -> Decision:
     """Decide ``value > threshold`` against the error bound ``bound`` (see the module docstring).
+
+    ``estimate`` is a realistic estimate of the error (default ``bound``):
+    a violation needs ``value <= estimate`` as well as ``value + bound <=
+    threshold``, so that a positive value is not refuted only because a
+    worst-case bound is pessimistic (a product of ``2000`` terms of size
+    ``1e15`` has the bound ``4e2`` but a realistic error of ``1e1``).
 
     Examples
     --------
@@ -148,6 +173,7 @@ def decide(value: float, threshold: float, bound: float, factor: float = DECISIO
         return Decision(v, t, b, None)
     if v - factor * b > t:
         return Decision(v, t, b, True)
-    if v + b <= t and v <= b:
+    est = b if estimate is None else abs(float(estimate))
+    if v + b <= t and v <= est:
         return Decision(v, t, b, False)
     return Decision(v, t, b, None)

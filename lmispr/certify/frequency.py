@@ -65,6 +65,10 @@ class FrequencyEvaluator:
     direct_evaluations : int
         How many evaluations to do by dense solves before computing the
         Schur form (default 12).
+    blocks : sequence of (start, size), optional
+        When ``A`` is block diagonal with blocks of size 1 and 2 (the modal
+        working realization), each evaluation is a closed-form solve per
+        block, ``O(n m)``.
 
     Examples
     --------
@@ -76,7 +80,8 @@ class FrequencyEvaluator:
     2.0
     """
 
-    def __init__(self, A: Any, B: Any, C: Any, D: Any, *, direct_evaluations: int = 12) -> None:
+    def __init__(self, A: Any, B: Any, C: Any, D: Any, *, direct_evaluations: int = 12,
+                 blocks: Any = None) -> None:
         self.A = np.asarray(A, dtype=float)
         self.B = np.asarray(B, dtype=float)
         self.C = np.asarray(C, dtype=float)
@@ -86,6 +91,32 @@ class FrequencyEvaluator:
         self._hbudget = 48
         self._schur: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._hess: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._blocks = None
+        if blocks and all(k <= 2 for _, k in blocks) and sum(k for _, k in blocks) == self.n:
+            two = np.array([i0 for i0, k in blocks if k == 2], dtype=int)
+            one = np.array([i0 for i0, k in blocks if k == 1], dtype=int)
+            self._blocks = (one, two)
+
+    def _block_solution(self, wi: float) -> np.ndarray | None:
+        """``(j w I - A)^-1 B`` for a block-diagonal ``A`` (blocks of size 1 and 2), in closed form."""
+        one, two = self._blocks
+        A, B = self.A, self.B
+        s = 1j * wi
+        X = np.empty(B.shape, dtype=complex)
+        if one.size:
+            den = s - A[one, one]
+            if np.any(den == 0):
+                return None
+            X[one] = B[one] / den[:, None]
+        if two.size:
+            p, q, r, t = A[two, two], A[two, two + 1], A[two + 1, two], A[two + 1, two + 1]
+            det = (s - p) * (s - t) - q * r
+            if np.any(det == 0):
+                return None
+            b1, b2 = B[two], B[two + 1]
+            X[two] = ((s - t)[:, None] * b1 + q[:, None] * b2) / det[:, None]
+            X[two + 1] = (r[:, None] * b1 + (s - p)[:, None] * b2) / det[:, None]
+        return X
 
     def _ensure_schur(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._schur is None:
@@ -101,6 +132,10 @@ class FrequencyEvaluator:
         ones or the complex Schur ones, as described in the class docstring.
         """
         n, m = self.n, self.B.shape[1]
+        if self._blocks is not None:
+            for i, wi in enumerate(w):
+                yield i, self._block_solution(float(wi)), self.C
+            return
         if self._schur is None and w.size <= self._budget and n <= 64:
             self._budget -= w.size
             eye = np.eye(n)
@@ -265,11 +300,13 @@ def bounded_response(A: Any, B: Any, C: Any, D: Any, s: complex, solutions: bool
     return (G, Mag, E, X, Y) if solutions else (G, Mag, E)
 
 
-def hermitian_margin(G: np.ndarray, Mag: np.ndarray, E: np.ndarray, floor: float = 1e-6) -> dict[str, float]:
+def hermitian_margin(G: np.ndarray, Mag: np.ndarray, E: np.ndarray, floor: float = 1e-6,
+                     E_est: np.ndarray | None = None) -> dict[str, float]:
     """The channel-scaled margin of ``G + G^H`` and its error bound (see :meth:`FrequencyEvaluator.channel_margin`).
 
     Returns ``lam`` (``lambda_min(S (G + G^H) S)``), ``bound`` (a bound on
-    its error from the elementwise bound ``E`` of ``G``), ``mu``
+    its error from the elementwise bound ``E`` of ``G``), ``estimate`` (the
+    same from a realistic estimate ``E_est``, default ``E``), ``mu``
     (``max(||S G S||, floor nmag)``), ``nmag`` (``||S Mag S||``) and ``rho``
     (``lam / (2 mu)``).
 
@@ -290,6 +327,7 @@ def hermitian_margin(G: np.ndarray, Mag: np.ndarray, E: np.ndarray, floor: float
     lam = float(np.linalg.eigvalsh(Hs)[0])
     Es = S2 * (E + E.T)
     bound = sym_eig_bound(np.abs(Hs), Es)
+    est = bound if E_est is None else sym_eig_bound(np.abs(Hs), S2 * (E_est + E_est.T))
     nmag = norm_bound(S2 * Mag)
     mu = max(float(np.linalg.norm(S2 * G, 2)), floor * nmag, 1e-300)
-    return {"lam": lam, "bound": bound, "mu": mu, "nmag": nmag, "rho": lam / (2.0 * mu)}
+    return {"lam": lam, "bound": bound, "estimate": est, "mu": mu, "nmag": nmag, "rho": lam / (2.0 * mu)}

@@ -23,17 +23,20 @@ from typing import Any
 import numpy as np
 
 from ..systems import StateSpaceData, symmetrize
-from .decisions import DECISION_FACTOR, Decision, decide, gamma, norm_bound, product_magnitude, sym_eig_bound
+from .decisions import (DECISION_FACTOR, Decision, decide, gamma, gamma_estimate, norm_bound, product_magnitude,
+                        sym_eig_bound)
 from .reduction import FeedthroughSplit
 
-__all__ = ["jacobi_min_eig", "cb_symmetry", "cb_definiteness", "high_frequency_matrix"]
+__all__ = ["jacobi_min_eig", "cb_symmetry", "cb_definiteness", "high_frequency_matrix", "high_frequency_estimate"]
 
 
-def jacobi_min_eig(M: np.ndarray, E: np.ndarray, Mag: np.ndarray | None = None) -> tuple[float, float]:
-    """``lambda_min`` of the Jacobi-scaled symmetric ``M`` and a bound on its error.
+def jacobi_min_eig(M: np.ndarray, E: np.ndarray, Mag: np.ndarray | None = None,
+                   estimate: np.ndarray | None = None) -> tuple[float, float, float]:
+    """``lambda_min`` of the Jacobi-scaled symmetric ``M``, a bound on its error, and a realistic error estimate.
 
-    ``E`` is the elementwise error bound of ``M`` and ``Mag`` the magnitude
-    of its summed terms (default ``E``). A diagonal entry that is not
+    ``E`` is the elementwise error bound of ``M``, ``Mag`` the magnitude of
+    its summed terms (default ``E``) and ``estimate`` a realistic
+    elementwise error estimate (default ``E``). A diagonal entry that is not
     resolvably positive (at most :data:`DECISION_FACTOR` times its bound)
     is returned instead, relative to the magnitude of its terms: a direct
     witness of (near) indefiniteness that no scaling can hide.
@@ -41,25 +44,28 @@ def jacobi_min_eig(M: np.ndarray, E: np.ndarray, Mag: np.ndarray | None = None) 
     Examples
     --------
     >>> import numpy as np
-    >>> v, e = jacobi_min_eig(np.array([[4.0, 0.0], [0.0, 1e-8]]), np.zeros((2, 2)))
+    >>> v, e, _ = jacobi_min_eig(np.array([[4.0, 0.0], [0.0, 1e-8]]), np.zeros((2, 2)))
     >>> round(v, 12), bool(e < 1e-14)
     (1.0, True)
     >>> jacobi_min_eig(np.array([[0.0]]), np.array([[1e-16]]), np.array([[1.0]]))
-    (0.0, 1e-16)
+    (0.0, 1e-16, 1e-16)
     """
     M = symmetrize(M)
     Mag = E if Mag is None else Mag
+    est = E if estimate is None else estimate
     d = np.diag(M).copy()
     dE = np.diag(E)
     low = d <= DECISION_FACTOR * dE
     if np.any(low):
         ref = np.maximum(np.maximum(np.abs(d), np.diag(Mag)), 1e-300)
         i = int(np.argmin(np.where(low, d / ref, np.inf)))
-        return float(d[i] / ref[i]), float(dE[i] / ref[i])
+        return float(d[i] / ref[i]), float(dE[i] / ref[i]), float(np.diag(est)[i] / ref[i])
     s = 1.0 / np.sqrt(d)
     Ms = s[:, None] * M * s[None, :]
     Es = s[:, None] * E * s[None, :]
-    return float(np.linalg.eigvalsh(Ms)[0]), sym_eig_bound(Ms, Es)
+    e = sym_eig_bound(Ms, Es)
+    ratio = norm_bound(s[:, None] * est * s[None, :]) / max(norm_bound(Es), 1e-300)
+    return float(np.linalg.eigvalsh(Ms)[0]), e, e * min(ratio, 1.0)
 
 
 def _markov(given: StateSpaceData, split: FeedthroughSplit) -> dict[str, Any]:
@@ -68,7 +74,8 @@ def _markov(given: StateSpaceData, split: FeedthroughSplit) -> dict[str, Any]:
     B2, C2 = B @ W2, W2.T @ C
     M2 = C2 @ B2
     Mag, N2 = product_magnitude(W2.T, C, B, W2)
-    return {"B2": B2, "C2": C2, "M2": M2, "E_M2": gamma(N2 + 2) * Mag, "mag_M2": Mag}
+    return {"B2": B2, "C2": C2, "M2": M2, "E_M2": gamma(N2 + 2) * Mag, "mag_M2": Mag,
+            "est_M2": gamma_estimate(N2 + 2) * Mag}
 
 
 def cb_symmetry(given: StateSpaceData, split: FeedthroughSplit) -> Decision:
@@ -106,8 +113,8 @@ def cb_definiteness(given: StateSpaceData, split: FeedthroughSplit, tol: float) 
     False
     """
     mk = _markov(given, split)
-    v, e = jacobi_min_eig(mk["M2"], mk["E_M2"], mk["mag_M2"])
-    return decide(v, tol, e)
+    v, e, est = jacobi_min_eig(mk["M2"], mk["E_M2"], mk["mag_M2"], mk["est_M2"])
+    return decide(v, tol, e, estimate=est)
 
 
 def high_frequency_matrix(given: StateSpaceData, split: FeedthroughSplit
@@ -140,3 +147,8 @@ def high_frequency_matrix(given: StateSpaceData, split: FeedthroughSplit
     E = np.block([[gamma(N11 + 2) * (e11 + e11.T), gamma(N12 + 2) * (e12a + e12b)],
                   [gamma(N12 + 2) * (e12a + e12b).T, gamma(4 * (k + r) + 4) * nR * np.ones((r, r))]])
     return symmetrize(Rr), E, Mag
+
+
+def high_frequency_estimate(given: StateSpaceData, split: FeedthroughSplit, Mag: np.ndarray) -> np.ndarray:
+    """A realistic elementwise error estimate of :func:`high_frequency_matrix` (``sqrt(N) eps`` times the magnitude)."""
+    return gamma_estimate(2 * given.nstates + 2 * given.ninputs) * Mag

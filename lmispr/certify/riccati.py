@@ -46,20 +46,21 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
         return None, f"the Hamiltonian has {sdim} stable eigenvalues, expected {N}"
     U1, U2 = Z[:N, :N], Z[N:, :N]
     try:
-        cnd = np.linalg.cond(U1)
-        if not np.isfinite(cnd) or cnd > 1e12:
-            return None, f"ill-conditioned stable subspace (cond {cnd:.3g})"
-        X = symmetrize(np.linalg.solve(U1.T, U2.T).T)
-    except np.linalg.LinAlgError as exc:
+        lu = sla.lu_factor(U1)
+        rcond = float(sla.lapack.dgecon(lu[0], float(np.abs(U1).sum(axis=0).max()), norm="1")[0])
+        if not rcond > 1e-12:
+            return None, f"ill-conditioned stable subspace (1-norm condition estimate {1.0 / max(rcond, 1e-300):.3g})"
+        X = symmetrize(sla.lu_solve(lu, U2.T, trans=1).T)             # X = U2 U1^-1
+    except (np.linalg.LinAlgError, ValueError) as exc:
         return None, f"stable subspace: {exc}"
     H = an.ham
-    F = H[:N, :N]
     G = -H[:N, N:]
-    Fcl = F - G @ X          # Hurwitz for the stabilizing solution (then Delta > 0; checked below)
-    try:
-        Delta = symmetrize(sla.solve_continuous_lyapunov(Fcl.T, -np.eye(N)))
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        return None, f"Lyapunov solve: {exc}"
+    # F_cl = F - G X = U1 T11 U1^-1 (T11: the stable block of the ordered Schur form), so
+    # F_cl' Delta + Delta F_cl = -I is T11' Y + Y T11 = -U1' U1 with Delta = U1^-T Y U1^-1:
+    # a quasi-triangular Sylvester solve, no second Schur decomposition
+    Delta = _closed_loop_lyapunov(T[:N, :N], lu, U1)
+    if Delta is None:
+        return None, "Lyapunov solve of the Riccati closed loop failed"
     if not np.all(np.isfinite(Delta)) or np.any(np.diag(Delta) <= 0):
         return None, "the Riccati closed loop is not Hurwitz"
     P0 = -X
@@ -82,6 +83,16 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
     if not best_m > 0:
         return None, "no delta gave a negative definite reduced KYP matrix"
     return best, "ok"
+
+
+def _closed_loop_lyapunov(T11: np.ndarray, lu: Any, U1: np.ndarray) -> np.ndarray | None:
+    """``Delta`` with ``F_cl' Delta + Delta F_cl = -I``, ``F_cl = U1 T11 U1^-1``, by LAPACK ``trsyl``."""
+    Y, scale, info = sla.lapack.dtrsyl(T11, T11, -(U1.T @ U1), trana="T", tranb="N")
+    if info < 0 or not scale > 0 or not np.all(np.isfinite(Y)):
+        return None
+    Y = Y / scale
+    W = sla.lu_solve(lu, Y, trans=1)                   # U1^-T Y
+    return symmetrize(sla.lu_solve(lu, W.T, trans=1).T)   # (U1^-T Y) U1^-1
 
 
 def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:

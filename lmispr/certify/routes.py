@@ -63,7 +63,7 @@ def _evidence(an: _Analysis, res: AxisTest | None = None) -> dict[str, Any]:
 def _refuted(an: _Analysis, strict: bool, tols: Mapping[str, float], ev: dict[str, Any],
              solver: dict[str, Any]) -> Outcome:
     """REFUTED if the witness is confirmed on the system as given, else INCONCLUSIVE."""
-    if check_refutation(an.given, ev, strict, _exact_tols(tols)):
+    if check_refutation(an.given, ev, strict, _exact_tols(tols), work=an.work):
         return Outcome(Verdict.REFUTED, evidence=ev, solver=solver)
     ev = dict(ev)
     ev["unconfirmed_reason"] = ev.get("reason")

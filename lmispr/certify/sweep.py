@@ -26,7 +26,7 @@ from scipy.optimize import minimize_scalar
 from ..systems import as_real_number, as_real_vector, as_statespace_data
 from .analysis import _RHO_FLOOR, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
-from .decisions import decide
+from .decisions import decide, gamma, gamma_estimate
 from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin
 from .realization import scale_realization
 
@@ -152,15 +152,20 @@ def frequency_decision(an: _Analysis, w_s: float, src: str = "") -> dict[str, fl
     reduced = an.ev_r is not None and src != "zero_of_G"
     if reduced:
         red = an.reduction
+        n = red.A_r.shape[0]
         G, Mag, E = bounded_response(red.A_r, red.B_r, red.C_r, red.D_r, 1j * w_s)
         B2 = an.scaled.B @ red.W2
         E = E * (1.0 + float(np.linalg.norm(B2, 2) * np.linalg.norm(np.linalg.solve(red.M2, red.C2), 2)))
+        E_est = E * (gamma_estimate(4 * n) / gamma(4 * n))
     else:
         W = an.data
+        n = W.nstates
         w = float(an.scaling.omega_to_original(w_s))
         G, Mag, E, X, Y = bounded_response(W.A, W.B, W.C, W.D, 1j * w, solutions=True)
-        E = E + an.work.transfer_bound(X, Y)
-    out = hermitian_margin(G, Mag, E, _RHO_FLOOR)
+        sim = an.work.transfer_bound(X, Y)
+        E_est = E * (gamma_estimate(4 * n) / gamma(4 * n)) + sim
+        E = E + sim
+    out = hermitian_margin(G, Mag, E, _RHO_FLOOR, E_est)
     out["metric"] = "reduced" if reduced else "G"
     return out
 
@@ -180,11 +185,11 @@ def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: floa
     an.evidence.update(wit)
     an.evidence.update({"source": source or src, "threshold": tol})
     m = frequency_decision(an, w_s, src)
-    d = decide(m["lam"], 2.0 * tol * m["nmag"], m["bound"])
+    d = decide(m["lam"], 2.0 * tol * m["nmag"], m["bound"], estimate=m["estimate"])
     if d.holds is not False and m["metric"] == "reduced":
         # the reduced system has a pole where G has a zero: G's own Hermitian part may still decide
         m2 = frequency_decision(an, w_s, "zero_of_G")
-        d2 = decide(m2["lam"], 2.0 * tol * m2["nmag"], m2["bound"])
+        d2 = decide(m2["lam"], 2.0 * tol * m2["nmag"], m2["bound"], estimate=m2["estimate"])
         if d2.holds is False:
             m, d = m2, d2
             an.evidence["metric"] = "G"
@@ -206,7 +211,7 @@ def _pr_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, s
     an.evidence.update(an.witness(w_s, rho, src))
     an.evidence.update({"source": source or src, "threshold": -tol})
     m = frequency_decision(an, w_s, src)
-    d = decide(m["lam"], -2.0 * tol * m["mu"], m["bound"])
+    d = decide(m["lam"], -2.0 * tol * m["mu"], m["bound"], estimate=m["estimate"])
     an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
                         "lambda_scaled_threshold": d.threshold})
     if d.holds is False:

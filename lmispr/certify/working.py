@@ -74,7 +74,7 @@ class WorkingRealization:
     eigenvalue_bounds : numpy.ndarray
         First-order bounds on their errors.
     cond : float
-        ``||T||_2 ||T^-1||_2`` (1 for ``"given"``).
+        An upper bound of ``||T||_2 ||T^-1||_2`` (from ``sqrt(||.||_1 ||.||_inf)``; 1 for ``"given"``).
     """
 
     system: StateSpaceData
@@ -120,8 +120,12 @@ class WorkingRealization:
         n = system.nstates
         idx = slice(None) if index is None else index
         eye = np.eye(n)
+        blocks = self.blocks
+        if index is not None and blocks:
+            pos = {int(j): p for p, j in enumerate(np.asarray(index))}
+            blocks = tuple((pos[i0], k) for i0, k in blocks if i0 in pos)
         return WorkingRealization(system, eye, eye, self.kind, self.eigenvalues[idx], self.eigenvalue_bounds[idx],
-                                  1.0, trivial=True)
+                                  1.0, trivial=True, blocks=blocks)
 
     def transfer_bound(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
         """An elementwise bound on ``G(s) - G_w(s)`` from the similarity residuals (first order).
@@ -175,7 +179,15 @@ def _real_basis(lam: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 EXTENDED_MAX_N = 150
 
 
-def _residual(A: np.ndarray, T: np.ndarray, Aw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _times_blocks(T: np.ndarray, Aw: np.ndarray, blocks: Any) -> np.ndarray:
+    """``T @ A_w`` for a block-diagonal ``A_w``, block by block (``O(n^2)`` for blocks of size 1 and 2)."""
+    out = np.empty_like(T)
+    for i0, k in blocks:
+        out[:, i0:i0 + k] = T[:, i0:i0 + k] @ Aw[i0:i0 + k, i0:i0 + k]
+    return out
+
+
+def _residual(A: np.ndarray, T: np.ndarray, Aw: np.ndarray, blocks: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """``R = A T - T A_w`` and an elementwise bound on the rounding error of computing it.
 
     For ``n <= EXTENDED_MAX_N`` the products are formed in ``numpy.longdouble``
@@ -185,18 +197,19 @@ def _residual(A: np.ndarray, T: np.ndarray, Aw: np.ndarray) -> tuple[np.ndarray,
     double) in double precision with ``gamma_(n+2)``.
     """
     n = A.shape[0]
-    mag = np.abs(A) @ np.abs(T) + np.abs(T) @ np.abs(Aw)
+    aT = np.abs(T)
+    mag = np.abs(A) @ aT + (_times_blocks(aT, np.abs(Aw), blocks) if blocks else aT @ np.abs(Aw))
     ld = np.longdouble
     if n <= EXTENDED_MAX_N and np.finfo(ld).eps < EPS:
         Rl = A.astype(ld) @ T.astype(ld) - T.astype(ld) @ Aw.astype(ld)
         R = Rl.astype(float)
         k = (n + 2) * float(np.finfo(ld).eps)
         return R, (k / (1.0 - k)) * mag + EPS * np.abs(R)
-    return A @ T - T @ Aw, gamma(n + 2) * mag
+    return A @ T - (_times_blocks(T, Aw, blocks) if blocks else T @ Aw), gamma(n + 2) * mag
 
 
 def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndarray, blocks: list[tuple[int, int]],
-                       R: np.ndarray, Rmag: np.ndarray) -> tuple[np.ndarray, float]:
+                       R: np.ndarray, Rmag: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, float]:
     """Error estimates of the eigenvalues of ``A`` as those of ``A_w`` per block, and ``r_A``.
 
     ``A = T (A_w + F) T^-1`` with ``F = T^-1 R``. A posteriori, the
@@ -217,17 +230,18 @@ def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndar
     extended = n <= EXTENDED_MAX_N and np.finfo(np.longdouble).eps < EPS
     F = Ti @ R if extended else None
     nA1 = float(np.abs(A).sum(axis=0).max()) if n else 0.0
-    lam = np.concatenate([np.linalg.eigvals(Aw[i0:i0 + k, i0:i0 + k]) for i0, k in blocks]) if n else np.zeros(0)
+    rows = np.sqrt(np.einsum("ij,ij->i", Ti, Ti))          # Frobenius norms of the left basis, per block below
+    cols = np.sqrt(np.einsum("ij,ij->j", T, T))
     out = np.empty(n)
     for i0, k in blocks:
         sl = slice(i0, i0 + k)
-        left = float(np.linalg.norm(Ti[sl], 2))
+        left = float(np.sqrt(np.sum(rows[sl] ** 2)))
         kappa = 1.0
         if k > 2:            # a cluster block: the condition of its own eigenvector basis
             _, Vc = np.linalg.eig(Aw[sl, sl])
             kappa = float(np.linalg.cond(Vc)) if np.all(np.isfinite(Vc)) else np.inf
         if not extended:
-            out[sl] = kappa * EPS * nA1 * left * float(np.linalg.norm(T[:, sl], 2))
+            out[sl] = kappa * EPS * nA1 * left * float(np.sqrt(np.sum(cols[sl] ** 2)))
             continue
         first = float(np.linalg.norm(F[sl, sl], 2)) + left * norm_bound(Rmag[:, sl])
         rest = np.ones(n, dtype=bool)
@@ -238,11 +252,28 @@ def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndar
             coupling = float(np.linalg.norm(F[sl][:, rest], 2) * np.linalg.norm(F[rest][:, sl], 2))
             second = coupling / gap if gap > 0 else np.inf
         out[sl] = kappa * first + second
-    return out, float(np.linalg.norm(R, 2)) + norm_bound(Rmag)
+    return out, norm_bound(R) + norm_bound(Rmag)
 
 
-def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]]) -> list[list[int]]:
-    """Groups of blocks whose eigenvalues are not resolvably distinct (ten times their bounds), by union-find."""
+def _parallel(T: np.ndarray, b1: tuple[int, int], b2: tuple[int, int], tol: float = 1e-3) -> bool:
+    """Whether the eigenvector spans of two blocks are nearly parallel (smallest principal angle below ``tol``)."""
+    Q1 = np.linalg.qr(T[:, b1[0]:b1[0] + b1[1]])[0]
+    Q2 = np.linalg.qr(T[:, b2[0]:b2[0] + b2[1]])[0]
+    cos = float(np.linalg.svd(Q1.T @ Q2, compute_uv=False)[0])
+    return cos > np.sqrt(max(1.0 - tol * tol, 0.0))
+
+
+def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]],
+              T: np.ndarray | None = None) -> list[list[int]]:
+    """Groups of blocks whose eigenvalues are not resolvably distinct, by union-find.
+
+    Two eigenvalues are distinct when they differ by more than ten times
+    the sum of their bounds and by more than ``10 eps^(1/3)`` relative, and,
+    when they are within 5 % of each other, their eigenvectors are not
+    nearly parallel: a defective eigenvalue of multiplicity ``k`` is computed
+    as ``k`` copies about ``eps^(1/k)`` apart, each with a small residual and
+    nearly the same eigenvector.
+    """
     owner = np.empty(lam.size, dtype=int)
     for b, (i0, k) in enumerate(blocks):
         owner[i0:i0 + k] = b
@@ -255,8 +286,18 @@ def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]]
         return i
 
     gap = np.abs(lam[:, None] - lam[None, :])
-    lim = 10.0 * (bounds[:, None] + bounds[None, :])
-    for i, j in zip(*np.nonzero(np.triu(gap <= lim, 1))):
+    # resolvably distinct, and not a split defective eigenvalue (whose computed copies lie
+    # about eps^(1/k) apart and look accurate to first order, which they are not)
+    size = np.maximum(np.abs(lam[:, None]), np.abs(lam[None, :]))
+    lim = np.maximum(10.0 * (bounds[:, None] + bounds[None, :]), 10.0 * EPS ** (1.0 / 3.0) * size)
+    close = gap <= lim
+    if T is not None:
+        near = np.triu((gap <= 0.05 * size) & ~close, 1)
+        for i, j in zip(*np.nonzero(near)):
+            bi, bj = int(owner[i]), int(owner[j])
+            if bi != bj and _parallel(T, blocks[bi], blocks[bj]):
+                close[i, j] = True
+    for i, j in zip(*np.nonzero(np.triu(close, 1))):
         a, b = find(int(owner[i])), find(int(owner[j]))
         if a != b:
             parent[a] = b
@@ -267,7 +308,7 @@ def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]]
 
 
 def _merge_clusters(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: np.ndarray, Aw: np.ndarray,
-                    blocks: list[tuple[int, int]], clusters: list[list[int]]):
+                    blocks: list[tuple[int, int]], clusters: list[list[int]], lam: np.ndarray):
     """Replace each cluster's eigenvectors by an orthonormal basis of their span; its block of ``A_w`` is dense.
 
     The states are permuted so that every cluster is contiguous. None when a
@@ -300,9 +341,10 @@ def _merge_clusters(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: np.ndarray, 
         if len(cl) == 1:
             src = blocks[cl[0]][0]
             Aw2[sl, sl] = Aw[src:src + k, src:src + k]
+            lam2[sl] = lam[src:src + k]
         else:
             Aw2[sl, sl] = Ti2[sl] @ A @ T2[:, sl]
-        lam2[sl] = np.linalg.eigvals(Aw2[sl, sl])
+            lam2[sl] = np.linalg.eigvals(Aw2[sl, sl])
         nb = float(np.linalg.norm(Ti2[sl] @ B))
         nc = float(np.linalg.norm(C @ T2[:, sl]))
         s = np.sqrt(nc / nb) if nb > 0 and nc > 0 else 1.0
@@ -373,30 +415,30 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
         if np.isfinite(s) and s > 0:
             T[:, sl] /= s
             Ti[sl] *= s
-    nTi = float(np.linalg.norm(Ti, 2))
-    cond = float(np.linalg.norm(T, 2)) * nTi
+    nTi = norm_bound(Ti)                      # upper bounds of the 2-norms, O(n^2)
+    cond = norm_bound(T) * nTi
     if not np.isfinite(cond) or cond > MODAL_COND_MAX:
         lam2, bnd = _schur_bounds(A)
         return _given(data, lam2, bnd)
-    R, Rmag = _residual(A, T, Aw)
-    bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
-    clusters = _clusters(lam, bounds, blocks)
+    R, Rmag = _residual(A, T, Aw, blocks)
+    bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag, lam)
+    clusters = _clusters(lam, bounds, blocks, T)
     if len(clusters) < len(blocks):
-        merged = _merge_clusters(A, B, C, T, Aw, blocks, clusters)
+        merged = _merge_clusters(A, B, C, T, Aw, blocks, clusters, lam)
         if merged is None:
             lam2, bnd = _schur_bounds(A)
             return _given(data, lam2, bnd)
         T, Ti, Aw, blocks, lam = merged
-        nTi = float(np.linalg.norm(Ti, 2))
-        cond = float(np.linalg.norm(T, 2)) * nTi
+        nTi = norm_bound(Ti)
+        cond = norm_bound(T) * nTi
         if not np.isfinite(cond) or cond > MODAL_COND_MAX:
             lam2, bnd = _schur_bounds(A)
             return _given(data, lam2, bnd)
-        R, Rmag = _residual(A, T, Aw)
-        bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag)
+        R, Rmag = _residual(A, T, Aw, blocks)
+        bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag, lam)
     Bw, Cw = np.linalg.solve(T, B), C @ T         # a solve: its residual T B_w - B is at rounding level
     aT = np.abs(T)
-    rB = float(np.linalg.norm(T @ Bw - B, 2)) + norm_bound(gamma(n + 1) * (aT @ np.abs(Bw) + np.abs(B)))
+    rB = norm_bound(T @ Bw - B) + norm_bound(gamma(n + 1) * (aT @ np.abs(Bw) + np.abs(B)))
     rC = norm_bound(gamma(n) * (np.abs(C) @ aT))
     ws = StateSpaceData(np.ascontiguousarray(Aw), np.ascontiguousarray(Bw), np.ascontiguousarray(Cw), data.D.copy())
     return WorkingRealization(ws, T, Ti, "modal", lam, bounds, cond, (rA, rB, rC, nTi), residual=(R, Rmag),
