@@ -27,24 +27,20 @@ import argparse
 import multiprocessing as mp
 import os
 import platform
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from invariance_corpus import kyp_system  # noqa: E402
+
 
 def spr_system(n: int, m: int = 1, seed: int = 0):
-    """An SPR-by-construction realization with well-conditioned P and Q."""
-    rng = np.random.default_rng(seed + 1000 * n + m)
-    L = rng.standard_normal((n, n)) / np.sqrt(n)
-    P = L @ L.T + 0.5 * np.eye(n)
-    K = rng.standard_normal((n, n)) / np.sqrt(n)
-    Q = K @ K.T + 0.5 * np.eye(n)
-    S = rng.standard_normal((n, n))
-    S = S - S.T
-    A = np.linalg.solve(P, S - Q / 2)
-    B = rng.standard_normal((n, m))
-    C = B.T @ P
-    return A, B, C, np.zeros((m, m))
+    """An SPR-by-construction realization with well-conditioned P and Q (``D = 0``)."""
+    return kyp_system(n, m, np.random.default_rng(seed + 1000 * n + m))
 
 
 def median_time(f, repeats: int):
@@ -60,11 +56,15 @@ def _ispassive_worker(mats, q):
     import control
 
     t = time.perf_counter()
-    res = bool(control.ispassive(control.ss(*mats)))
+    try:
+        res = bool(control.ispassive(control.ss(*mats)))
+    except Exception as exc:        # noqa: BLE001 - a failure of the anchor is reported, not raised
+        res = f"error: {type(exc).__name__}"
     q.put((time.perf_counter() - t, res))
 
 
 def time_ispassive(mats, timeout: float):
+    """python-control's ``ispassive`` in a subprocess: ``(seconds, result)``; ``(None, None)`` on time-out."""
     ctx = mp.get_context("fork")
     q = ctx.Queue()
     p = ctx.Process(target=_ispassive_worker, args=(mats, q))

@@ -31,7 +31,6 @@ of the machine; the environment is printed.
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import platform
 import sys
@@ -42,33 +41,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from certify import median_time, time_ispassive  # noqa: E402  (benchmarks/certify.py)
 from invariance_corpus import corpus, dense_similarity, kyp_system, mass_spring_chain, transform  # noqa: E402
-
-
-def _ispassive_worker(mats, q):
-    import control
-
-    t = time.perf_counter()
-    try:
-        res = bool(control.ispassive(control.ss(*mats)))
-    except Exception as exc:        # noqa: BLE001 - a failure of the anchor is reported, not raised
-        res = f"error: {type(exc).__name__}"
-    q.put((time.perf_counter() - t, res))
-
-
-def ispassive(mats, timeout: float):
-    """``control.ispassive`` in a subprocess: ``(seconds, result)``, ``(None, None)`` on time-out."""
-    ctx = mp.get_context("fork")
-    q = ctx.Queue()
-    p = ctx.Process(target=_ispassive_worker, args=(mats, q))
-    p.start()
-    p.join(timeout)
-    if p.is_alive():
-        p.terminate()
-        p.join()
-        return None, None
-    return q.get() if not q.empty() else (float("nan"), None)
 
 
 def _classify(verdict: str, truth: bool) -> str:
@@ -96,7 +72,7 @@ def run_corpus(args) -> None:
                 continue
             t = time.perf_counter()
             if meth == "ispassive":
-                dt, res = ispassive(c.sys, args.timeout)
+                dt, res = time_ispassive(c.sys, args.timeout)
                 out = ("inconclusive" if not isinstance(res, bool) else
                        ("ok" if res == c.pr else ("false_certificate" if res else "false_refutation")))
                 tag = "timeout" if dt is None else str(res)
@@ -134,15 +110,6 @@ def run_corpus(args) -> None:
               f"{t['inconclusive']}")
 
 
-def _median(f, repeats: int):
-    ts, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = f()
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts)), out
-
-
 def run_timing(args) -> None:
     import scipy.linalg as sla
 
@@ -155,12 +122,12 @@ def run_timing(args) -> None:
         base = kyp_system(n, args.inputs, rng, feedthrough=args.feedthrough)
         T, Ti = dense_similarity(n, args.cond, rng)
         sys_ = transform(base, T, Ti)
-        tc, c = _median(lambda: certify_spr(sys_), args.repeats)
+        tc, c = median_time(lambda: certify_spr(sys_), args.repeats)
         ok = c.verdict.value == "certified" and c.verify()
         A, B, C, D = base
         Dh = D if args.feedthrough else np.eye(args.inputs)     # any definite feedthrough: the size is what counts
         H = hamiltonian_matrix(A, B, C, Dh)
-        te, _ = _median(lambda: sla.eigvals(H), args.repeats)
+        te, _ = median_time(lambda: sla.eigvals(H), args.repeats)
         print(f"{n:>5} {args.cond:>6.0e} {tc:>16.3f} {te:>14.3f} {tc / te:>6.2f}   "
               f"{c.verdict.value}{'' if ok else ' (NOT VERIFIED)'} by {c.solver.get('name')}", flush=True)
 
@@ -173,7 +140,7 @@ def run_chain(args) -> None:
         for d, f, name in ((0.01, certify_spr, "certify_spr"), (0.0, certify_pr, "certify_pr"),
                            (0.0, certify_spr, "certify_spr")):
             sys_ = mass_spring_chain(N, d=d)
-            t, c = _median(lambda: f(sys_), args.repeats)
+            t, c = median_time(lambda: f(sys_), args.repeats)
             print(f"{N:>6} {d:>5} {name:>12} {c.verdict.value:>13} {c.reason:>28} {t:>8.3f} {c.verify()}",
                   flush=True)
 

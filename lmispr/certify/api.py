@@ -4,18 +4,26 @@
 (SPR) and :func:`certify_pr` whether it is positive real (PR); both return a
 :class:`Certificate` with a three-way :class:`Verdict`:
 
-* ``CERTIFIED``: a KYP matrix ``P`` for the realization passed in is
-  attached, and it passed the independent numpy check
-  (:meth:`Certificate.verify`, :func:`lmispr.certify.check.check_kyp_certificate`).
-  No CERTIFIED verdict is issued without such a ``P``.
+* ``CERTIFIED``: a KYP matrix passed the independent numpy check
+  (:meth:`Certificate.verify`, :func:`lmispr.certify.check.check_certificate`).
+  It is built and checked on the *working realization*
+  ``(T^-1 A T, T^-1 B, C T, D)`` of :mod:`lmispr.certify.working` (recorded
+  in ``working``, ``T`` and ``P_working``, with the similarity residuals),
+  and mapped to the given coordinates as ``P = T^-T P_working T^-1``. No
+  CERTIFIED verdict is issued without such a ``P``.
 * ``REFUTED``: ``evidence`` holds a witness that :meth:`Certificate.verify`
-  re-checks: an eigenvalue of ``A`` that is not in the open left half-plane
-  (with whether it is a hidden, uncontrollable or unobservable mode), a
-  frequency ``omega`` where ``G(j omega) + G(j omega)^H`` is not positive
-  definite, ``D + D'`` not positive semidefinite, ``CB`` not symmetric
-  positive definite, or a failed high-frequency condition.
+  re-checks on ``system`` against its rounding-error bound: an eigenvalue of
+  ``A`` that is not in the open left half-plane (with whether it is a
+  hidden, uncontrollable or unobservable mode), a frequency ``omega`` where
+  ``G(j omega) + G(j omega)^H`` is not positive definite, a zero of ``G``
+  on the imaginary axis (for singular ``D + D'``), ``D + D'`` not positive
+  semidefinite, ``CB`` not symmetric positive definite, or a failed
+  high-frequency condition. A refutation is only issued when that re-check
+  confirms it.
 * ``INCONCLUSIVE``: neither (for example an inaccurate solver status, a
-  solver error or time-out, or a certificate that failed the check).
+  solver error or time-out, a certificate that failed the check, or a
+  quantity whose rounding-error bound swamps its margin: the evidence then
+  holds both numbers).
 
 **Semantics** (Forbes and Damaren, Definitions 1 and 2; Tao and Ioannou).
 ``G`` is SPR when ``A`` is Hurwitz, ``G(jw) + G(jw)^H > 0`` for all real
@@ -26,41 +34,71 @@ the general feedthrough). Consequently a weak SPR system (the limit
 ``w^2 (G + G^H)`` singular) and a system with a zero on the imaginary axis
 are REFUTED by :func:`certify_spr` (and certified by :func:`certify_pr`).
 
-*The realization is certified as given.* ``A`` must be Hurwitz, so a hidden
-unstable or marginally stable mode is always REFUTED, even when the transfer
-matrix is SPR. A non-minimal realization whose hidden modes are stable is
-certified directly: a KYP matrix exists for every asymptotically stable
-realization of an SPR transfer matrix (the reduction in
-:mod:`lmispr.certify.reduction` needs no minimality), and ``P`` is always the
-KYP matrix of the realization in ``cert.system``; no minimal part is taken.
+**Numerical decisions** (:mod:`lmispr.certify.decisions`). Every quantity
+that decides a verdict is compared with a threshold that does not depend on
+the coordinates (the tolerance times the quantity's own scale: a Markov
+parameter's Jacobi-scaled eigenvalue, a per-channel scaled Hermitian part, a
+spectral radius) and with a bound on its own rounding error computed from
+the data. It decides when it clears the threshold by
+:data:`~lmispr.certify.decisions.DECISION_FACTOR` times its bound; it
+refutes when it lies, with its bound, at or below the threshold and is not
+resolvably positive; otherwise the test is undecided and only a certificate
+that passes its own check can still certify.
+
+*The realization is certified as given*, in the sense of its transfer
+matrix and its stability: ``A`` must be Hurwitz, so a hidden unstable or
+marginally stable mode is always REFUTED, even when the transfer matrix is
+SPR. A non-minimal realization whose hidden modes are stable is certified
+directly (a KYP matrix exists for every asymptotically stable realization of
+an SPR transfer matrix; the reduction in :mod:`lmispr.certify.reduction`
+needs no minimality); no minimal part is taken.
+
+*Ill-conditioned coordinates.* ``P`` is the KYP matrix of ``system`` in exact
+arithmetic. When the given coordinates are too ill-conditioned for its KYP
+inequality to be checked in double precision there
+(``evidence["P_checked_in_given"]`` False), the certificate is ``P_working``
+on ``working``: it is checked there, ``working`` is similar to ``system`` up
+to the recorded residuals (at rounding level), and ``P`` is checked to be
+``T^-T P_working T^-1``; ``evidence["certificate_transfers"]`` says whether
+the KYP margin also exceeds the perturbation that would make the similarity
+exact (a first-order bound), i.e. whether the certificate is a proof for the
+given floating-point data themselves.
 
 ``certify_pr`` certifies the existence of ``P > 0`` with the non-strict KYP
-inequality, i.e. a passive realization with storage ``x' P x``. For a
-Hurwitz ``A`` this is ``G(jw) + G(jw)^H >= 0`` for all ``w`` (decided by the
-exact test); marginally stable realizations (eigenvalues on the imaginary
-axis, such as ``1/s``) are decided by the LMI alone; an eigenvalue in the
-open right half-plane is REFUTED.
+inequality, i.e. a passive realization with storage ``x' P x``. Hurwitz
+realizations are decided by the exact test; marginally stable ones
+(eigenvalues on the imaginary axis, such as ``1/s`` or an undamped
+collocated structure) by the invariant-subspace certificate of
+:mod:`lmispr.certify.passive` (the lossless part from linear equations, the
+rest from Riccati equations), with the LMI as the last resort; an eigenvalue
+decidedly in the open right half-plane is REFUTED.
 
-**Tolerances** (keywords of both functions; all relative, applied to a
-realization balanced and normalised by exact powers of two):
+**Tolerances** (keywords of both functions):
 
 ``tol`` (1e-9)
-    Strictness: ``rho(w) = lambda_min(G + G^H) / (2 ||G||) <= tol`` counts as
-    a violation for SPR, ``rho < -tol`` for PR; normalised eigenvalues of
-    ``CB`` and of the high-frequency matrix must exceed it.
+    Strictness of the frequency-domain and Markov-parameter conditions:
+    the channel-scaled ``lambda_min(S (G + G^H) S)`` at most ``tol`` times
+    twice the scaled magnitude of its terms is a violation for SPR (below
+    ``-tol`` times twice the scaled gain for PR); Jacobi-scaled eigenvalues
+    of ``CB`` and of the high-frequency matrix must exceed it. All subject
+    to the decision rule above.
 ``hurwitz_tol`` (1e-9)
-    ``A`` is Hurwitz when ``max Re lambda(A) < -hurwitz_tol ||A||``.
+    An eigenvalue with ``-Re lambda`` (with its bound) at most
+    ``hurwitz_tol rho(A)`` refutes stability; so does a zero of ``G`` that
+    close to the imaginary axis.
 ``axis_tol`` (1e-5)
     Hamiltonian eigenvalues this close to the imaginary axis are examined.
 ``feedthrough_tol`` (1e-12)
     Eigenvalues of ``D + D'`` below it are treated as zero.
-``rtol`` (0), ``eq_rtol`` (1e-9), ``pr_rtol`` (1e-7)
-    The independent check of ``P``: an extra relative definiteness margin
-    (by default none: definiteness must hold beyond a bound on the rounding
-    error of the check, or exactly, in rational arithmetic, for small
-    ill-conditioned cases), the residual of ``P B = C'`` on the null space of
-    ``D + D'``, and the non-strict slack (see
-    :func:`lmispr.certify.check.check_kyp_certificate`).
+``rtol`` (0), ``eq_rtol`` (0), ``pr_rtol`` (1e-7)
+    The independent check of ``P``: extra relative margins on top of the
+    rounding-error bounds of the check (by default none: definiteness must
+    hold beyond ten times a bound on the rounding error of forming and
+    diagonalising the tested matrix, or exactly, in rational arithmetic, for
+    small ill-conditioned cases; ``P B = C'`` on the null space of ``D + D'``
+    must hold, channel by channel, to ten times its rounding bound, plus the
+    asymmetry of ``CB`` that the data cannot resolve), and the non-strict
+    slack (see :func:`lmispr.certify.check.check_kyp_certificate`).
 ``lmi_tol`` (0)
     The LMI's margin ``t*`` must exceed it before its ``P`` is checked (the
     check, not ``t*``, decides).
@@ -189,26 +227,36 @@ class Certificate:
         The realization that was certified (the one passed in, or the one
         ``control.tf2ss`` gave for a transfer function).
     P : numpy.ndarray or None
-        The KYP matrix of ``system`` when CERTIFIED, else None. For
-        ``D = 0`` it satisfies ``P > 0``, ``PA + A'P < 0`` and ``PB = C'``;
-        see :mod:`lmispr.certify.reduction` for the general feedthrough.
+        The KYP matrix of ``system`` when CERTIFIED, else None:
+        ``T^-T P_working T^-1`` when there is a working realization. For
+        ``D = 0`` it satisfies ``P > 0``, ``PA + A'P < 0`` and ``PB = C'``
+        (in exact arithmetic; in floating point when
+        ``evidence["P_checked_in_given"]``, see the module docstring); see
+        :mod:`lmispr.certify.reduction` for the general feedthrough.
     margins : dict
-        From :func:`lmispr.certify.check.check_kyp_certificate`: ``P_min_eig_rel``
-        (``lambda_min(P) / ||P||``), ``lyapunov_min_eig_rel``
-        (``lambda_min(-(PA + A'P)) / (||P|| ||A||)``), ``PB_residual_rel``
-        (``||PB - C'|| / ||C||`` on the null space of ``D + D'``),
-        ``kyp_block_min_eig_rel`` (``D != 0``: the full KYP matrix), the
-        Jacobi-scaled ``*_scaled`` margins that decide, and
-        ``hurwitz_margin`` (``-max Re lambda(A) / ||A||``, balanced).
+        From :func:`lmispr.certify.check.check_kyp_certificate` on the
+        realization where the certificate was checked (``working`` if any):
+        ``P_min_eig_rel`` (``lambda_min(P) / ||P||``),
+        ``lyapunov_min_eig_rel`` (``lambda_min(-(PA + A'P)) / (||P|| ||A||)``),
+        ``PB_residual_rel`` (``||PB - C'|| / ||C||`` on the null space of
+        ``D + D'``), ``kyp_block_min_eig_rel`` (``D != 0``: the full KYP
+        matrix), the Jacobi-scaled ``*_scaled`` margins that decide, and
+        ``hurwitz_margin`` (``min -Re lambda / |lambda|`` over the
+        eigenvalues of ``A``, a coordinate-free damping ratio).
     evidence : dict
         ``reason`` and the witness or the diagnostics (frequencies in the
         units of ``system``): for example ``{"reason":
         "hermitian_part_not_positive_definite", "omega": w, "lambda_min":
-        l, "rho": r}``; ``null_dim`` is the dimension of the null space of
-        ``D + D'`` used by the certificate.
+        l, "rho": r}``, with the decided value, its threshold and its error
+        bound (``*_error_bound``); ``null_dim`` is the dimension of the null
+        space of ``D + D'`` used by the certificate; ``working_realization``
+        (``"modal"`` or ``"given"``), ``similarity_condition``,
+        ``similarity_residuals``, ``P_checked_in_given`` and
+        ``certificate_transfers`` describe the working realization.
     solver : dict
-        ``name`` (``"riccati"``, ``"CLARABEL"``, ``"SCS"``, ... or None),
-        ``status`` and ``seconds`` (and the LMI margin ``t``).
+        ``name`` (``"riccati"``, ``"invariant"`` for the lossless-split PR
+        certificate, ``"CLARABEL"``, ``"SCS"``, ... or None), ``status`` and
+        ``seconds`` (and the LMI margin ``t``).
     tolerances : dict
         The tolerances used (see the module docstring).
     seconds : float
@@ -412,9 +460,11 @@ def certify_spr(sys: Any, method: str = "auto", *, solver: Any = None,
         ``(A, B, C)`` (meaning ``D = 0``) or ``(A, B, C, D)``; square
         (SISO or MIMO), continuous time.
     method : {"auto", "hamiltonian", "lmi", "sweep"}
-        ``"auto"`` (default): the exact imaginary-axis test of
+        ``"auto"`` (default): on the working realization of
+        :mod:`lmispr.certify.working`, the exact imaginary-axis test of
         :mod:`lmispr.certify.exact` decides; a KYP matrix is then built from a
-        Riccati equation and checked, falling back to the LMI if that fails.
+        Riccati equation and checked, falling back to the LMI (the last
+        resort) if that fails.
         ``"hamiltonian"``: the same without the LMI fallback.
         ``"lmi"``: closed-form necessary conditions, then the KYP LMI of
         :func:`lmispr.certify.lmi.solve_kyp_lmi` (margin maximised), the check, and a

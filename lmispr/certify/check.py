@@ -26,7 +26,7 @@ from .decisions import DECISION_FACTOR, EPS, decide, gamma, norm_bound
 from .markov import cb_symmetry
 from .realization import hidden_mode_test
 from .reduction import feedthrough_split
-from .sweep import frequency_decision
+from .sweep import frequency_verdict
 from .working import similarity_residuals, similarity_tolerance, working_realization
 
 __all__ = [
@@ -444,9 +444,8 @@ def _frequency_refutation(s: StateSpaceData, ev: Mapping[str, Any], strict: bool
         if not _spr_necessary(an) or an.ev_r is None:
             return False
         src = ""
-    m = frequency_decision(an, float(an.scaling.omega_to_scaled(w)), src)
-    thr = 2.0 * tol * m["nmag"] if strict else -2.0 * tol * m["mu"]
-    return decide(m["lam"], thr, m["bound"], estimate=m["estimate"]).holds is False
+    _, d = frequency_verdict(an, float(an.scaling.omega_to_scaled(w)), src, strict)
+    return d.holds is False
 
 
 def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict: bool,

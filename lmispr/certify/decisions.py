@@ -73,7 +73,7 @@ def norm_bound(M: Any) -> float:
     aM = np.abs(np.asarray(M))
     if aM.size == 0:
         return 0.0
-    return float(np.sqrt(aM.sum(axis=0).max() * aM.sum(axis=1).max()))
+    return float(np.sqrt(aM.sum(axis=0).max()) * np.sqrt(aM.sum(axis=1).max()))
 
 
 def product_magnitude(*factors: Any) -> tuple[np.ndarray, int]:

@@ -26,13 +26,15 @@ from scipy.optimize import minimize_scalar
 from ..systems import as_real_number, as_real_vector, as_statespace_data
 from .analysis import _RHO_FLOOR, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
-from .decisions import decide, gamma, gamma_estimate
+from .decisions import Decision, decide, gamma, gamma_estimate
 from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin
 from .realization import scale_realization
 
 __all__ = [
     "sweep_grid",
     "sweep_test",
+    "frequency_decision",
+    "frequency_verdict",
     "hermitian_part",
     "frequency_sweep",
     "FrequencySweep",
@@ -170,54 +172,65 @@ def frequency_decision(an: _Analysis, w_s: float, src: str = "") -> dict[str, fl
     return out
 
 
-def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
-    """Set the verdict of a strict test whose (reduced) ``rho`` at ``w_s`` is at most ``tol``.
+def frequency_verdict(an: _Analysis, w_s: float, src: str, strict: bool) -> tuple[dict[str, float], Decision]:
+    """Decide the Hermitian part at ``w_s`` (scaled units) against the tolerance and its error bound.
 
-    The margin there is recomputed by :func:`frequency_decision` and decided
-    against ``2 tol ||S Mag S||`` (the tolerance times the magnitude of the
-    summed terms) and its error bound (:func:`~lmispr.certify.decisions.decide`):
-    a decided violation REFUTES (``hermitian_part_not_positive_definite``);
-    otherwise the test is undecided (``hermitian_part_margin_below_tol``):
-    ``G(jw) + G(jw)^H`` is then positive definite beyond rounding, or the
-    bound swamps the margin, and the certificate decides.
+    Strict: a violation is ``lambda <= 2 tol ||S Mag S||`` (the tolerance
+    times the magnitude of the summed terms), decided by
+    :func:`~lmispr.certify.decisions.decide` on the numbers of
+    :func:`frequency_decision`; when the reduced system has a pole there (a
+    zero of ``G``) and does not decide, ``G``'s own margin is tried
+    (``m["metric"]`` says which decided). Non-strict: ``lambda < -2 tol mu``.
+    Returns the numbers and the :class:`~lmispr.certify.decisions.Decision`
+    (``holds`` False: a violation).
     """
-    wit = an.witness(w_s, rho, src)
-    an.evidence.update(wit)
-    an.evidence.update({"source": source or src, "threshold": tol})
-    m = frequency_decision(an, w_s, src)
-    d = decide(m["lam"], 2.0 * tol * m["nmag"], m["bound"], estimate=m["estimate"])
-    if d.holds is not False and m["metric"] == "reduced":
-        # the reduced system has a pole where G has a zero: G's own Hermitian part may still decide
-        m2 = frequency_decision(an, w_s, "zero_of_G")
-        d2 = decide(m2["lam"], 2.0 * tol * m2["nmag"], m2["bound"], estimate=m2["estimate"])
+    tol = an.tols["tol"]
+
+    def one(source: str) -> tuple[dict[str, float], Decision]:
+        m = frequency_decision(an, w_s, source)
+        thr = 2.0 * tol * m["nmag"] if strict else -2.0 * tol * m["mu"]
+        return m, decide(m["lam"], thr, m["bound"], estimate=m["estimate"])
+
+    m, d = one(src)
+    if strict and d.holds is not False and m["metric"] == "reduced":
+        m2, d2 = one("zero_of_G")
         if d2.holds is False:
             m, d = m2, d2
-            an.evidence["metric"] = "G"
+    return m, d
+
+
+def _set_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None,
+                   strict: bool) -> None:
+    """Set the verdict of a test whose ``rho`` at ``w_s`` crossed its threshold (see :func:`frequency_verdict`).
+
+    A decided violation refutes (``hermitian_part_not_positive_definite``
+    for strict, ``hermitian_part_negative`` for non-strict tests); otherwise
+    the test is undecided (``hermitian_part_margin_below_tol`` or
+    ``hermitian_part_undecided``): ``G(jw) + G(jw)^H`` is then positive
+    definite beyond rounding (only by less than the tolerance), or the bound
+    swamps the margin, and the certificate decides.
+    """
+    an.evidence.update(an.witness(w_s, rho, src))
+    an.evidence.update({"source": source or src, "threshold": tol if strict else -tol})
+    m, d = frequency_verdict(an, w_s, src, strict)
+    if m["metric"] == "G":
+        an.evidence["metric"] = "G"
     an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
                         "lambda_scaled_threshold": d.threshold})
     if d.holds is False:
-        an.holds, an.reason = False, "hermitian_part_not_positive_definite"
+        an.holds, an.reason = False, ("hermitian_part_not_positive_definite" if strict else "hermitian_part_negative")
     else:
-        an.holds, an.reason = None, "hermitian_part_margin_below_tol"
+        an.holds, an.reason = None, ("hermitian_part_margin_below_tol" if strict else "hermitian_part_undecided")
+
+
+def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
+    """:func:`_set_violation` of a strict test (``rho <= tol``)."""
+    _set_violation(an, w_s, rho, src, tol, source, True)
 
 
 def _pr_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
-    """Set the verdict of a non-strict test whose ``rho`` at ``w_s`` is below ``-tol``.
-
-    REFUTED (``hermitian_part_negative``) when the recomputed margin is
-    decidedly below ``-2 tol mu`` (see :func:`frequency_decision`), else
-    undecided (``hermitian_part_undecided``).
-    """
-    an.evidence.update(an.witness(w_s, rho, src))
-    an.evidence.update({"source": source or src, "threshold": -tol})
-    m = frequency_decision(an, w_s, src)
-    d = decide(m["lam"], -2.0 * tol * m["mu"], m["bound"], estimate=m["estimate"])
-    an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
-                        "lambda_scaled_threshold": d.threshold})
-    if d.holds is False:
-        an.holds, an.reason = False, "hermitian_part_negative"
-    else:
-        an.holds, an.reason = None, "hermitian_part_undecided"
+    """:func:`_set_violation` of a non-strict test (``rho < -tol``)."""
+    _set_violation(an, w_s, rho, src, tol, source, False)
 
 
 def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **tolerances: float) -> AxisTest:

@@ -345,13 +345,18 @@ def _merge_clusters(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: np.ndarray, 
         else:
             Aw2[sl, sl] = Ti2[sl] @ A @ T2[:, sl]
             lam2[sl] = np.linalg.eigvals(Aw2[sl, sl])
-        nb = float(np.linalg.norm(Ti2[sl] @ B))
-        nc = float(np.linalg.norm(C @ T2[:, sl]))
-        s = np.sqrt(nc / nb) if nb > 0 and nc > 0 else 1.0
-        if np.isfinite(s) and s > 0:
-            T2[:, sl] /= s
-            Ti2[sl] *= s
+        _balance_block(T2, Ti2, B, C, sl)
     return T2, Ti2, Aw2, new_blocks, lam2
+
+
+def _balance_block(T: np.ndarray, Ti: np.ndarray, B: np.ndarray, C: np.ndarray, sl: slice) -> None:
+    """Scale one block's columns of ``T`` (rows of ``T^-1``) so that its ``B_w`` rows and ``C_w`` columns match."""
+    nb = float(np.linalg.norm(Ti[sl] @ B))
+    nc = float(np.linalg.norm(C @ T[:, sl]))
+    s = np.sqrt(nc / nb) if nb > 0 and nc > 0 else 1.0
+    if np.isfinite(s) and s > 0:
+        T[:, sl] /= s
+        Ti[sl] *= s
 
 
 def _given(data: StateSpaceData, lam: np.ndarray, bounds: np.ndarray) -> WorkingRealization:
@@ -394,8 +399,7 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
         return _given(data, np.full(n, np.nan + 0j), np.full(n, np.inf))
     built = _real_basis(lam, V) if modal and np.all(np.isfinite(V)) else None
     if built is None:
-        lam2, bnd = _schur_bounds(A)
-        return _given(data, lam2, bnd)
+        return _given(data, *_schur_bounds(A))
     T, Aw, blocks = built
     # normalise each block, then balance its rows of B_w against its columns of C_w
     for i0, k in blocks:
@@ -405,35 +409,25 @@ def working_realization(data: StateSpaceData, *, modal: bool = True) -> WorkingR
     try:
         Ti = np.linalg.inv(T)
     except np.linalg.LinAlgError:
-        lam2, bnd = _schur_bounds(A)
-        return _given(data, lam2, bnd)
+        return _given(data, *_schur_bounds(A))
     for i0, k in blocks:
-        sl = slice(i0, i0 + k)
-        nb = float(np.linalg.norm(Ti[sl] @ B))
-        nc = float(np.linalg.norm(C @ T[:, sl]))
-        s = np.sqrt(nc / nb) if nb > 0 and nc > 0 else 1.0
-        if np.isfinite(s) and s > 0:
-            T[:, sl] /= s
-            Ti[sl] *= s
+        _balance_block(T, Ti, B, C, slice(i0, i0 + k))
     nTi = norm_bound(Ti)                      # upper bounds of the 2-norms, O(n^2)
     cond = norm_bound(T) * nTi
     if not np.isfinite(cond) or cond > MODAL_COND_MAX:
-        lam2, bnd = _schur_bounds(A)
-        return _given(data, lam2, bnd)
+        return _given(data, *_schur_bounds(A))
     R, Rmag = _residual(A, T, Aw, blocks)
     bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag, lam)
     clusters = _clusters(lam, bounds, blocks, T)
     if len(clusters) < len(blocks):
         merged = _merge_clusters(A, B, C, T, Aw, blocks, clusters, lam)
         if merged is None:
-            lam2, bnd = _schur_bounds(A)
-            return _given(data, lam2, bnd)
+            return _given(data, *_schur_bounds(A))
         T, Ti, Aw, blocks, lam = merged
         nTi = norm_bound(Ti)
         cond = norm_bound(T) * nTi
         if not np.isfinite(cond) or cond > MODAL_COND_MAX:
-            lam2, bnd = _schur_bounds(A)
-            return _given(data, lam2, bnd)
+            return _given(data, *_schur_bounds(A))
         R, Rmag = _residual(A, T, Aw, blocks)
         bounds, rA = _eigenvalue_bounds(A, T, Ti, Aw, blocks, R, Rmag, lam)
     Bw, Cw = np.linalg.solve(T, B), C @ T         # a solve: its residual T B_w - B is at rounding level
