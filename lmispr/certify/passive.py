@@ -226,6 +226,16 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
     a sub-test refuted positive realness of the Hurwitz part, its
     :class:`AxisTest` (a frequency witness that the caller confirms on the
     whole system). ``cb_allow``: see :func:`_hurwitz_pr`.
+
+    Examples
+    --------
+    >>> from lmispr.certify.analysis import DEFAULTS
+    >>> from lmispr.certify.working import working_realization
+    >>> from lmispr.systems import as_statespace_data
+    >>> w = working_realization(as_statespace_data(([[0.0, 1.0], [-4.0, 0.0]], [[0.0], [1.0]], [[0.0, 1.0]])))
+    >>> P, msg, _ = pr_working_certificate(w, dict(DEFAULTS))       # s/(s^2 + 4): lossless
+    >>> msg, bool(P is not None)
+    ('lossless part of order 2', True)
     """
     W = work.system
     lam = work.eigenvalues
@@ -255,7 +265,15 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
 
 
 def cb_allowance(given: StateSpaceData, tols: dict[str, float]) -> float:
-    """The asymmetry of ``C2 B2`` (null space of ``D + D'``) that the given data cannot resolve: its rounding bound."""
+    """The asymmetry of ``C2 B2`` (null space of ``D + D'``) that the given data cannot resolve: its rounding bound.
+
+    Examples
+    --------
+    >>> from lmispr.certify.analysis import DEFAULTS
+    >>> from lmispr.systems import as_statespace_data
+    >>> bool(cb_allowance(as_statespace_data(([[-1.0]], [[1.0]], [[1.0]])), dict(DEFAULTS)) < 1e-14)
+    True
+    """
     split = feedthrough_split(given.D, tol=tols["feedthrough_tol"],
                               scale=max(float(np.linalg.norm(given.D, 2)), 1.0))
     if not split.null_dim:

@@ -108,6 +108,14 @@ def strict_working_certificate(an: _Analysis) -> tuple[np.ndarray | None, str]:
     """The strict KYP matrix of the working realization ``an.data`` (after a strict test that holds).
 
     Returns ``(P_w, message)``; ``P_w`` is None when the construction fails.
+
+    Examples
+    --------
+    >>> from lmispr.certify.exact import _spr_analysis
+    >>> an = _spr_analysis(([[-1.0]], [[1.0]], [[2.0]]), {}, want_schur=True)
+    >>> P, msg = strict_working_certificate(an)
+    >>> msg, P.shape
+    ('ok', (1, 1))
     """
     if an.data.nstates == 0:
         return np.zeros((0, 0)), "static"
@@ -118,7 +126,15 @@ def strict_working_certificate(an: _Analysis) -> tuple[np.ndarray | None, str]:
 
 
 def certificate_to_given(an: _Analysis, P_w: np.ndarray) -> np.ndarray:
-    """``T^-T P_w T^-1``, polished so that ``(P B - C') W2 = 0`` holds in the given coordinates too."""
+    """``T^-T P_w T^-1``, polished so that ``(P B - C') W2 = 0`` holds in the given coordinates too.
+
+    Examples
+    --------
+    >>> from lmispr.certify.exact import _spr_analysis
+    >>> an = _spr_analysis(([[-1.0]], [[1.0]], [[2.0]]), {}, want_schur=True)
+    >>> float(certificate_to_given(an, strict_working_certificate(an)[0])[0, 0])
+    2.0
+    """
     P = an.work.P_to_given(P_w)
     if an.null_dim and P.size and not an.work.identity:
         g = an.given

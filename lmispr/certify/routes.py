@@ -108,6 +108,14 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
     neither a verified certificate nor a confirmed refutation was found (the
     caller then falls back to the LMI or reports INCONCLUSIVE with
     ``evidence``).
+
+    Examples
+    --------
+    >>> from lmispr.certify.api import DEFAULT_TOLERANCES
+    >>> from lmispr.systems import as_statespace_data
+    >>> out, an, ev = exact_route(as_statespace_data(([[-1.0]], [[1.0]], [[2.0]])), True, DEFAULT_TOLERANCES)
+    >>> out.verdict.value, out.solver["name"]
+    ('certified', 'riccati')
     """
     ts = time.perf_counter()
     ht = _exact_tols(tols)
@@ -143,7 +151,17 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
 
 def lmi_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: Any, solver_options: Any,
               time_limit: float | None, evidence: Mapping[str, Any], an: _Analysis | None = None) -> Outcome:
-    """The KYP-LMI route on the working realization: necessary conditions, the SDP, the check, a sweep."""
+    """The KYP-LMI route on the working realization: necessary conditions, the SDP, the check, a sweep.
+
+    Examples
+    --------
+    >>> from lmispr.certify.api import DEFAULT_TOLERANCES
+    >>> from lmispr.systems import as_statespace_data
+    >>> out = lmi_route(as_statespace_data(([[-1.0]], [[1.0]], [[2.0]])), True, DEFAULT_TOLERANCES, None, None,
+    ...                 None, {})
+    >>> out.verdict.value, out.solver["name"]
+    ('certified', 'CLARABEL')
+    """
     ht = _exact_tols(tols)
     if an is None:
         nec = necessary_conditions(data, strict=strict, **ht)
@@ -194,7 +212,15 @@ def lmi_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float], sol
 
 
 def sweep_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]) -> Outcome:
-    """Necessary conditions and a frequency sweep: it can only refute."""
+    """Necessary conditions and a frequency sweep: it can only refute.
+
+    Examples
+    --------
+    >>> from lmispr.certify.api import DEFAULT_TOLERANCES
+    >>> from lmispr.systems import as_statespace_data
+    >>> sweep_route(as_statespace_data(([[-1.0]], [[1.0]], [[-2.0]])), True, DEFAULT_TOLERANCES).verdict.value
+    'refuted'
+    """
     sw = sweep_test(data, strict=strict, **_exact_tols(tols))
     ev = _evidence(sw._analysis, sw)
     solver = {"name": None, "status": "sweep"}

@@ -29,6 +29,7 @@ from .conditions import _pr_necessary, _spr_necessary
 from .decisions import Decision, decide, gamma, gamma_estimate
 from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin
 from .realization import scale_realization
+from .working import working_realization
 
 __all__ = [
     "sweep_grid",
@@ -150,6 +151,14 @@ def frequency_decision(an: _Analysis, w_s: float, src: str = "") -> dict[str, fl
     ``1 + ||B2|| ||M2^-1 C2||``, the growth of rounding in forming ``K``).
     Returns the numbers of :func:`~lmispr.certify.frequency.hermitian_margin`
     and ``metric``.
+
+    Examples
+    --------
+    >>> from lmispr.certify.analysis import _setup
+    >>> an = _setup(([[-1.0]], [[1.0]], [[1.0]]), True, {})
+    >>> m = frequency_decision(an, 0.0)
+    >>> round(m["lam"], 12), bool(m["bound"] < 1e-14), m["metric"]
+    (2.0, True, 'G')
     """
     reduced = an.ev_r is not None and src != "zero_of_G"
     if reduced:
@@ -183,6 +192,13 @@ def frequency_verdict(an: _Analysis, w_s: float, src: str, strict: bool) -> tupl
     (``m["metric"]`` says which decided). Non-strict: ``lambda < -2 tol mu``.
     Returns the numbers and the :class:`~lmispr.certify.decisions.Decision`
     (``holds`` False: a violation).
+
+    Examples
+    --------
+    >>> from lmispr.certify.analysis import _setup
+    >>> an = _setup(([[0.0, 1.0], [-1.0, -0.2]], [[0.0], [1.0]], [[0.0, 1.0]]), True, {})   # zero at DC
+    >>> frequency_verdict(an, 0.0, "zero_of_G", True)[1].holds
+    False
     """
     tol = an.tols["tol"]
 
@@ -281,12 +297,19 @@ def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **
     return _result(an, t0)
 
 
+def _working_evaluator(data: Any) -> tuple[Any, Any, FrequencyEvaluator]:
+    """The scaled working realization of ``data``, its scaling and a frequency evaluator for it."""
+    work = working_realization(data)
+    sd, sc = scale_realization(work.system, balance=work.kind == "given")
+    return sd, sc, FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D, blocks=work.blocks if work.kind == "modal" else None)
+
+
 def hermitian_part(sys: Any, w: Any) -> np.ndarray:
     """``G(j w) + G(j w)^H`` at the frequencies ``w``.
 
     Returns an array of shape ``(len(w), m, m)``, or ``(m, m)`` for a scalar
-    ``w``. The evaluation uses the balanced realization and the complex
-    Schur form of ``A``.
+    ``w``. The evaluation uses the working realization
+    (:mod:`lmispr.certify.working`), scaled by powers of two.
 
     Examples
     --------
@@ -297,8 +320,7 @@ def hermitian_part(sys: Any, w: Any) -> np.ndarray:
     data = as_statespace_data(sys, "sys", square=True)
     scalar = np.ndim(w) == 0
     wv = as_real_vector(w, "w")
-    sd, sc = scale_realization(data)
-    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
+    sd, sc, ev = _working_evaluator(data)
     H = ev.hermitian(sc.omega_to_scaled(wv)) / sc.g ** 2
     _check_no_axis_pole(H, wv)
     return H[0] if scalar else H
@@ -369,8 +391,7 @@ def frequency_sweep(sys: Any, w: Any = None, *, points_per_decade: int = 40, ref
     data = as_statespace_data(sys, "sys", square=True)
     if w is None:
         points_per_decade = int(as_real_number(points_per_decade, "points_per_decade", positive=True, integer=True))
-    sd, sc = scale_realization(data)
-    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
+    sd, sc, ev = _working_evaluator(data)
     if w is None:
         ws = sweep_grid(sd.A, points_per_decade)
     else:
