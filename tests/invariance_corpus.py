@@ -90,6 +90,17 @@ def _modal_data(n_modes: int, m: int, rng: np.random.Generator, decades: float, 
     return w, zeta, b
 
 
+def _dominant(zeta: np.ndarray, b: np.ndarray, k: int) -> None:
+    """Make mode ``k`` lightly damped (``zeta = 1e-4``) with an actuator of norm 2.
+
+    Flipped, its Hermitian part at resonance, ``-|b_k|^4 / (zeta omega)`` along
+    ``b_k``, then dominates every other term by orders of magnitude: the twin
+    is clearly not PR whatever the seed.
+    """
+    zeta[k] = 1e-4
+    b[k] *= 2.0 / max(float(np.linalg.norm(b[k])), 1e-300)
+
+
 def _first_order(m: int, rng: np.random.Generator, wmax: float) -> tuple:
     """One first-order term ``a_i / (s + p_i)`` per channel (``a_i, p_i > 0``)."""
     p = wmax ** rng.uniform(0.0, 1.0, m)
@@ -116,6 +127,8 @@ def structure_modal(n_modes: int, m: int, rng: np.random.Generator, *, decades: 
     w, zeta, b = _modal_data(n_modes, m, rng, decades, zeta_range)
     if lossless:
         zeta[rng.choice(n_modes, lossless, replace=False)] = 0.0
+    if flip is not None:
+        _dominant(zeta, b, flip)
     n = 2 * n_modes
     A = np.zeros((n, n))
     B = np.zeros((n, m))
@@ -143,6 +156,8 @@ def structure_physical(n_modes: int, m: int, rng: np.random.Generator, *, decade
     w, zeta, b = _modal_data(n_modes, m, rng, decades, zeta_range)
     if lossless:
         zeta[rng.choice(n_modes, lossless, replace=False)] = 0.0
+    if flip is not None:
+        _dominant(zeta, b, flip)
     Phi, Phii = dense_similarity(n_modes, mode_cond, rng)
     M = Phii.T @ Phii
     K = Phii.T @ np.diag(w ** 2) @ Phii
