@@ -34,6 +34,7 @@ __all__ = [
     "check_kyp_certificate",
     "check_refutation",
     "check_certificate",
+    "cb_uncertainty",
 ]
 
 
@@ -553,25 +554,55 @@ def _consistency(P: np.ndarray, Pw: np.ndarray, T: np.ndarray) -> tuple[float, f
     return res, 1e-8 + 100.0 * EPS * cond
 
 
-def _equality_data_rtol(system: StateSpaceData, working: StateSpaceData, null_dim: int) -> float:
-    """The residual of ``(P B - C') W2 = 0`` that the data's own ``C2 B2`` forces, relative.
+def cb_uncertainty(system: StateSpaceData, working: StateSpaceData | None, T: Any, null_dim: int) -> float:
+    """The asymmetry of ``C2 B2`` (null space of ``D + D'``) that the data cannot resolve, absolute.
 
-    ``B2' (P B2 - C2') = B2' P B2 - (C2 B2)'``, so no ``P`` has a residual
-    below the asymmetry of ``C2 B2`` over ``||B2|| ||C2||``. When that
-    asymmetry is within its rounding bound (:func:`~lmispr.certify.markov.cb_symmetry`,
-    computed in the given coordinates) the data are symmetric to rounding,
-    and :data:`~lmispr.certify.decisions.DECISION_FACTOR` times the bound,
-    over ``||B2|| ||C2||`` of ``working``, is allowed.
+    The rounding bound of ``C2 B2`` in the given coordinates
+    (:func:`~lmispr.certify.markov.cb_symmetry`; zero when the asymmetry is
+    decided) plus, for a working realization, the change of ``C_w B_w``
+    under the perturbation that makes its similarity exact:
+    ``||T^-1|| e_B ||C2_w|| + e_C ||B2_w||`` with ``e_B`` the residual of
+    ``T B_w = B`` (its recorded relative level times its magnitude) and
+    ``e_C`` the rounding ``gamma_n |C| |T|`` of ``C_w = C T``. A collocated
+    mode of a structure given in physical coordinates has ``C_k' = p B_k``
+    in the working coordinates only to that level, and no ``P`` satisfies
+    ``P B2 = C2'`` better than this asymmetry over ``||B2|| ||C2||``.
+
+    Examples
+    --------
+    >>> from lmispr.systems import as_statespace_data
+    >>> bool(cb_uncertainty(as_statespace_data(([[-1.0]], [[1.0]], [[1.0]])), None, None, 1) < 1e-14)
+    True
     """
     if not null_dim:
         return 0.0
     split = feedthrough_split(system.D, null_dim)
     sym = cb_symmetry(system, split)
-    if sym.holds is not True:
+    out = float(sym.bound) if sym.holds is not False else 0.0
+    if working is None or T is None or np.size(T) == 0:
+        return out
+    T = np.asarray(T, dtype=float)
+    W2 = split.W2
+    res = similarity_residuals(system, working, T)
+    try:
+        nTi = float(np.linalg.norm(np.linalg.inv(T)))
+    except np.linalg.LinAlgError:
+        return np.inf
+    aT = np.abs(T)
+    eB = res["B"] * float(np.linalg.norm(aT @ np.abs(working.B @ W2) + np.abs(system.B @ W2)))
+    eC = gamma(T.shape[0]) * float(np.linalg.norm(np.abs(W2.T @ system.C) @ aT))
+    return out + nTi * eB * float(np.linalg.norm(W2.T @ working.C)) + eC * float(np.linalg.norm(working.B @ W2))
+
+
+def _equality_rtol(system: StateSpaceData, working: StateSpaceData | None, T: Any, null_dim: int) -> float:
+    """:data:`~lmispr.certify.decisions.DECISION_FACTOR` times :func:`cb_uncertainty` over ``||B2|| ||C2||``."""
+    if not null_dim:
         return 0.0
-    nb = float(np.linalg.norm(working.B @ split.W2, 2))
-    nc = float(np.linalg.norm(split.W2.T @ working.C, 2))
-    return DECISION_FACTOR * sym.bound / max(nb * nc, 1e-300)
+    W = working if working is not None else system
+    W2 = feedthrough_split(system.D, null_dim).W2
+    nb = float(np.linalg.norm(W.B @ W2, 2))
+    nc = float(np.linalg.norm(W2.T @ W.C, 2))
+    return DECISION_FACTOR * cb_uncertainty(system, working, T, null_dim) / max(nb * nc, 1e-300)
 
 
 def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: int, tolerances: Mapping[str, float],
@@ -601,7 +632,7 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     True
     """
     kw = _kyp_kwargs(strict, null_dim, tolerances)
-    data_rtol = _equality_data_rtol(system, working if working is not None else system, null_dim)
+    data_rtol = _equality_rtol(system, working, T, null_dim)
     kw["eq_rtol"] += data_rtol
     if working is None:
         chk = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw)

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..systems import StateSpaceData, symmetrize
 from .analysis import AxisTest, _result
+from .check import cb_uncertainty
 from .decisions import DECISION_FACTOR, EPS, gamma, norm_bound
 from .exact import _pr_analysis, _spr_analysis
 from .markov import cb_definiteness, cb_symmetry
@@ -144,7 +145,7 @@ def lossless_certificate(A0: Any, B0: Any, C0: Any, eigenvalues: Any, *, rtol: f
     return P0, worst
 
 
-def _hurwitz_blocks(work: WorkingRealization) -> np.ndarray:
+def _hurwitz_blocks(work: WorkingRealization, extra: float = 0.0) -> np.ndarray:
     """Per state: is its block of ``A_w`` Hurwitz beyond the rounding of its own eigenvalues?
 
     The bounds are those of the blocks themselves (``4 eps |lambda|`` for the
@@ -154,7 +155,9 @@ def _hurwitz_blocks(work: WorkingRealization) -> np.ndarray:
     ``max(0.1 |lambda|, gamma_(n+2) rho(A))`` (a larger bound says nothing
     about the side of the axis): an undamped mode of rotated stiff data,
     computed at ``-2e-7`` with a bound of ``4e-6``, and a zero at DC of a
-    reduced system, computed as ``-2e-16``, are on the axis. A block of the given coordinates (no modal
+    reduced system, computed as ``-2e-16``, are on the axis. ``extra`` is an
+    absolute uncertainty of the eigenvalues added by forming the system (the
+    rounding of an exact reduction). A block of the given coordinates (no modal
     form) is one block.
     """
     A = work.system.A
@@ -173,7 +176,7 @@ def _hurwitz_blocks(work: WorkingRealization) -> np.ndarray:
         # plus the error of the eigenvalue as one of the given system (capped at rounding of the spectral radius)
         given = float(np.max(work.eigenvalue_bounds[i0:i0 + k]))
         cap = max(0.1 * float(np.min(np.abs(lam))), gamma(n + 2) * rho)
-        bnd = np.maximum(bnd, min(given, cap))
+        bnd = np.maximum(bnd, max(min(given, cap), extra))
         out[i0:i0 + k] = bool(np.all(-lam.real > bnd))
     return out
 
@@ -211,7 +214,11 @@ def _hurwitz_pr(sys: StateSpaceData, work: WorkingRealization, tols: dict[str, f
     red = spr_reduction(sys.A, sys.B, sys.C, sys.D, k)
     K = StateSpaceData(red.A_r, red.B_r, red.C_r, red.D_r)
     wk = working_realization(K)
-    Pr_w, msg, ref = pr_working_certificate(wk, tols, delta, depth + 1)
+    # the rounding of forming K = V' Pi A V, amplified by ||Pi|| <= 1 + ||B2|| ||M2^-1 C2|| (see _zeros)
+    B2 = sys.B @ split.W2
+    amp = 1.0 + float(np.linalg.norm(B2, 2) * np.linalg.norm(np.linalg.solve(red.M2, red.C2), 2))
+    extra = amp * gamma(sys.nstates + 2 * k) * norm_bound(sys.A)
+    Pr_w, msg, ref = pr_working_certificate(wk, tols, delta, depth + 1, extra=extra)
     if Pr_w is None:
         return None, f"reduced: {msg}", None
     P = symmetric_correction(red.lift(wk.P_to_given(Pr_w)), sys.B, sys.C, split.W2)
@@ -219,13 +226,15 @@ def _hurwitz_pr(sys: StateSpaceData, work: WorkingRealization, tols: dict[str, f
 
 
 def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], delta: float = 2e-9, depth: int = 0,
-                           cb_allow: float = 0.0) -> tuple[np.ndarray | None, str, AxisTest | None]:
+                           cb_allow: float = 0.0, extra: float = 0.0
+                           ) -> tuple[np.ndarray | None, str, AxisTest | None]:
     """A PR certificate of ``work.system`` (steps 1 to 3 of the module docstring).
 
     Returns ``(P_w, message, refutation)``: ``P_w`` (None on failure) and, when
     a sub-test refuted positive realness of the Hurwitz part, its
     :class:`AxisTest` (a frequency witness that the caller confirms on the
-    whole system). ``cb_allow``: see :func:`_hurwitz_pr`.
+    whole system). ``cb_allow``: see :func:`_hurwitz_pr`; ``extra``: see
+    :func:`_hurwitz_blocks`.
 
     Examples
     --------
@@ -241,7 +250,7 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
     lam = work.eigenvalues
     if W.nstates == 0:
         return np.zeros((0, 0)), "static", None
-    stable = _hurwitz_blocks(work)
+    stable = _hurwitz_blocks(work, extra)
     if np.all(stable):
         return _hurwitz_pr(W, work.restrict(W), tols, delta, depth, cb_allow)
     if work.kind != "modal":
@@ -264,8 +273,8 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
     return P, msg, None
 
 
-def cb_allowance(given: StateSpaceData, tols: dict[str, float]) -> float:
-    """The asymmetry of ``C2 B2`` (null space of ``D + D'``) that the given data cannot resolve: its rounding bound.
+def cb_allowance(given: StateSpaceData, tols: dict[str, float], work: WorkingRealization | None = None) -> float:
+    """:func:`~lmispr.certify.check.cb_uncertainty` of ``given`` and its working realization.
 
     Examples
     --------
@@ -274,12 +283,11 @@ def cb_allowance(given: StateSpaceData, tols: dict[str, float]) -> float:
     >>> bool(cb_allowance(as_statespace_data(([[-1.0]], [[1.0]], [[1.0]])), dict(DEFAULTS)) < 1e-14)
     True
     """
-    split = feedthrough_split(given.D, tol=tols["feedthrough_tol"],
-                              scale=max(float(np.linalg.norm(given.D, 2)), 1.0))
-    if not split.null_dim:
-        return 0.0
-    sym = cb_symmetry(given, split)
-    return float(sym.bound) if sym.holds is not False else 0.0
+    k = feedthrough_split(given.D, tol=tols["feedthrough_tol"],
+                          scale=max(float(np.linalg.norm(given.D, 2)), 1.0)).null_dim
+    if work is None or work.identity:
+        return cb_uncertainty(given, None, None, k)
+    return cb_uncertainty(given, work.system, work.T, k)
 
 
 def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
@@ -305,7 +313,7 @@ def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[A
     an = _pr_analysis(sys, tolerances)
     P = None
     if an.holds is True or (an.holds is None and an.reason == "marginally_stable"):
-        P_w, msg, _ = pr_working_certificate(an.work, an.tols, delta, cb_allow=cb_allowance(an.given, an.tols))
+        P_w, msg, _ = pr_working_certificate(an.work, an.tols, delta, cb_allow=cb_allowance(an.given, an.tols, an.work))
         an.evidence["riccati"] = msg
         if P_w is not None:
             an.null_dim = feedthrough_split(an.given.D, tol=an.tols["feedthrough_tol"],

@@ -128,8 +128,8 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
     P_w, msg, ref = None, "", None
     if strict and (an.holds is True or an.reason == "hermitian_part_margin_below_tol"):
         P_w, msg = strict_working_certificate(an)
-    elif not strict and (an.holds is True or an.reason == "marginally_stable"):
-        P_w, msg, ref = pr_working_certificate(an.work, an.tols, cb_allow=cb_allowance(an.given, an.tols))
+    elif not strict and (an.holds is True or an.reason in ("marginally_stable", "hermitian_part_undecided")):
+        P_w, msg, ref = pr_working_certificate(an.work, an.tols, cb_allow=cb_allowance(an.given, an.tols, an.work))
         an.null_dim = feedthrough_split(an.given.D, tol=tols["feedthrough_tol"],
                                         scale=an.gref / an.scaling.g ** 2).null_dim
         if ref is not None and _confirm_sub_refutation(an, ref, tols):
