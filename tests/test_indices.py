@@ -45,7 +45,10 @@ def ref_rho(G):
 def _check(idx, width_factor=10):
     assert idx.verified, idx
     assert idx.certificate.verdict is Verdict.CERTIFIED and idx.refutation.verdict is Verdict.REFUTED
-    assert idx.value < idx.upper <= idx.value + width_factor * idx.details["width"] + 1e-15
+    # the bracket is the bisection width, widened (geometrically) where the transformed system is too close
+    # to the boundary to be decided in floating point; never by more than 1e-7 relative (rtol) of the value
+    slack = max(width_factor * idx.details["width"], 1e-7 * abs(idx.value))
+    assert idx.value < idx.upper <= idx.value + slack + 1e-15
 
 
 def test_python_control_continuous_example():

@@ -4,18 +4,26 @@
 (SPR) and :func:`certify_pr` whether it is positive real (PR); both return a
 :class:`Certificate` with a three-way :class:`Verdict`:
 
-* ``CERTIFIED``: a KYP matrix ``P`` for the realization passed in is
-  attached, and it passed the independent numpy check
-  (:meth:`Certificate.verify`, :func:`lmispr.certify.check.check_kyp_certificate`).
-  No CERTIFIED verdict is issued without such a ``P``.
+* ``CERTIFIED``: a KYP matrix passed the independent numpy check
+  (:meth:`Certificate.verify`, :func:`lmispr.certify.check.check_certificate`).
+  It is built and checked on the *working realization*
+  ``(T^-1 A T, T^-1 B, C T, D)`` of :mod:`lmispr.certify.working` (recorded
+  in ``working``, ``T`` and ``P_working``, with the similarity residuals),
+  and mapped to the given coordinates as ``P = T^-T P_working T^-1``. No
+  CERTIFIED verdict is issued without such a ``P``.
 * ``REFUTED``: ``evidence`` holds a witness that :meth:`Certificate.verify`
-  re-checks: an eigenvalue of ``A`` that is not in the open left half-plane
-  (with whether it is a hidden, uncontrollable or unobservable mode), a
-  frequency ``omega`` where ``G(j omega) + G(j omega)^H`` is not positive
-  definite, ``D + D'`` not positive semidefinite, ``CB`` not symmetric
-  positive definite, or a failed high-frequency condition.
+  re-checks on ``system`` against its rounding-error bound: an eigenvalue of
+  ``A`` that is not in the open left half-plane (with whether it is a
+  hidden, uncontrollable or unobservable mode), a frequency ``omega`` where
+  ``G(j omega) + G(j omega)^H`` is not positive definite, a zero of ``G``
+  on the imaginary axis (for singular ``D + D'``), ``D + D'`` not positive
+  semidefinite, ``CB`` not symmetric positive definite, or a failed
+  high-frequency condition. A refutation is only issued when that re-check
+  confirms it.
 * ``INCONCLUSIVE``: neither (for example an inaccurate solver status, a
-  solver error or time-out, or a certificate that failed the check).
+  solver error or time-out, a certificate that failed the check, or a
+  quantity whose rounding-error bound swamps its margin: the evidence then
+  holds both numbers).
 
 **Semantics** (Forbes and Damaren, Definitions 1 and 2; Tao and Ioannou).
 ``G`` is SPR when ``A`` is Hurwitz, ``G(jw) + G(jw)^H > 0`` for all real
@@ -26,13 +34,35 @@ the general feedthrough). Consequently a weak SPR system (the limit
 ``w^2 (G + G^H)`` singular) and a system with a zero on the imaginary axis
 are REFUTED by :func:`certify_spr` (and certified by :func:`certify_pr`).
 
-*The realization is certified as given.* ``A`` must be Hurwitz, so a hidden
-unstable or marginally stable mode is always REFUTED, even when the transfer
-matrix is SPR. A non-minimal realization whose hidden modes are stable is
-certified directly: a KYP matrix exists for every asymptotically stable
-realization of an SPR transfer matrix (the reduction in
-:mod:`lmispr.certify.reduction` needs no minimality), and ``P`` is always the
-KYP matrix of the realization in ``cert.system``; no minimal part is taken.
+**Numerical decisions** (:mod:`lmispr.certify.decisions`). Every quantity
+that decides a verdict is compared with a threshold that does not depend on
+the coordinates (the tolerance times the quantity's own scale: a Markov
+parameter's Jacobi-scaled eigenvalue, a per-channel scaled Hermitian part, a
+spectral radius) and with a bound on its own rounding error computed from
+the data. It decides when it clears the threshold by
+:data:`~lmispr.certify.decisions.DECISION_FACTOR` times its bound; it
+refutes when it lies, with its bound, at or below the threshold and is not
+resolvably positive; otherwise the test is undecided and only a certificate
+that passes its own check can still certify.
+
+*The realization is certified as given*, in the sense of its transfer
+matrix and its stability: ``A`` must be Hurwitz, so a hidden unstable or
+marginally stable mode is always REFUTED, even when the transfer matrix is
+SPR. A non-minimal realization whose hidden modes are stable is certified
+directly (a KYP matrix exists for every asymptotically stable realization of
+an SPR transfer matrix; the reduction in :mod:`lmispr.certify.reduction`
+needs no minimality); no minimal part is taken.
+
+*Ill-conditioned coordinates.* ``P`` is the KYP matrix of ``system`` in exact
+arithmetic. When the given coordinates are too ill-conditioned for its KYP
+inequality to be checked in double precision there
+(``evidence["P_checked_in_given"]`` False), the certificate is ``P_working``
+on ``working``: it is checked there, ``working`` is similar to ``system`` up
+to the recorded residuals (at rounding level), and ``P`` is checked to be
+``T^-T P_working T^-1``; ``evidence["certificate_transfers"]`` says whether
+the KYP margin also exceeds the perturbation that would make the similarity
+exact (a first-order bound), i.e. whether the certificate is a proof for the
+given floating-point data themselves.
 
 **Discrete time** (``dt > 0``): ``A`` Schur stable and
 ``G(e^{j theta}) + G(e^{j theta})^H > 0`` on the whole unit circle, with the
@@ -42,32 +72,40 @@ D')]] < 0``, ``P > 0`` (``<= 0`` for PR); see :mod:`lmispr.certify.discrete`
 discrete data) and :mod:`lmispr.certify.discrete_check`.
 
 ``certify_pr`` certifies the existence of ``P > 0`` with the non-strict KYP
-inequality, i.e. a passive realization with storage ``x' P x``. For a
-Hurwitz ``A`` this is ``G(jw) + G(jw)^H >= 0`` for all ``w`` (decided by the
-exact test); marginally stable realizations (eigenvalues on the imaginary
-axis, such as ``1/s``) are decided by the LMI alone; an eigenvalue in the
-open right half-plane is REFUTED.
+inequality, i.e. a passive realization with storage ``x' P x``. Hurwitz
+realizations are decided by the exact test; marginally stable ones
+(eigenvalues on the imaginary axis, such as ``1/s`` or an undamped
+collocated structure) by the invariant-subspace certificate of
+:mod:`lmispr.certify.passive` (the lossless part from linear equations, the
+rest from Riccati equations), with the LMI as the last resort; an eigenvalue
+decidedly in the open right half-plane is REFUTED.
 
-**Tolerances** (keywords of both functions; all relative, applied to a
-realization balanced and normalised by exact powers of two):
+**Tolerances** (keywords of both functions):
 
 ``tol`` (1e-9)
-    Strictness: ``rho(w) = lambda_min(G + G^H) / (2 ||G||) <= tol`` counts as
-    a violation for SPR, ``rho < -tol`` for PR; normalised eigenvalues of
-    ``CB`` and of the high-frequency matrix must exceed it.
+    Strictness of the frequency-domain and Markov-parameter conditions:
+    the channel-scaled ``lambda_min(S (G + G^H) S)`` at most ``tol`` times
+    twice the scaled magnitude of its terms is a violation for SPR (below
+    ``-tol`` times twice the scaled gain for PR); Jacobi-scaled eigenvalues
+    of ``CB`` and of the high-frequency matrix must exceed it. All subject
+    to the decision rule above.
 ``hurwitz_tol`` (1e-9)
-    ``A`` is Hurwitz when ``max Re lambda(A) < -hurwitz_tol ||A||``.
+    An eigenvalue with ``-Re lambda`` (with its bound) at most
+    ``hurwitz_tol rho(A)`` refutes stability; so does a zero of ``G`` that
+    close to the imaginary axis.
 ``axis_tol`` (1e-5)
     Hamiltonian eigenvalues this close to the imaginary axis are examined.
 ``feedthrough_tol`` (1e-12)
     Eigenvalues of ``D + D'`` below it are treated as zero.
-``rtol`` (0), ``eq_rtol`` (1e-9), ``pr_rtol`` (1e-7)
-    The independent check of ``P``: an extra relative definiteness margin
-    (by default none: definiteness must hold beyond a bound on the rounding
-    error of the check, or exactly, in rational arithmetic, for small
-    ill-conditioned cases), the residual of ``P B = C'`` on the null space of
-    ``D + D'``, and the non-strict slack (see
-    :func:`lmispr.certify.check.check_kyp_certificate`).
+``rtol`` (0), ``eq_rtol`` (0), ``pr_rtol`` (1e-7)
+    The independent check of ``P``: extra relative margins on top of the
+    rounding-error bounds of the check (by default none: definiteness must
+    hold beyond ten times a bound on the rounding error of forming and
+    diagonalising the tested matrix, or exactly, in rational arithmetic, for
+    small ill-conditioned cases; ``P B = C'`` on the null space of ``D + D'``
+    must hold, channel by channel, to ten times its rounding bound, plus the
+    asymmetry of ``CB`` that the data cannot resolve), and the non-strict
+    slack (see :func:`lmispr.certify.check.check_kyp_certificate`).
 ``lmi_tol`` (0)
     The LMI's margin ``t*`` must exceed it before its ``P`` is checked (the
     check, not ``t*``, decides).
@@ -89,7 +127,6 @@ Examples
 
 from __future__ import annotations
 
-import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -99,15 +136,13 @@ import numpy as np
 
 from ..systems import StateSpaceData, as_real_number, as_statespace_data
 from .analysis import DEFAULTS as _EXACT_DEFAULTS
-from .analysis import AxisTest, merge_tolerances
-from .check import check_kyp_certificate, check_refutation
-from .conditions import necessary_conditions
+from .analysis import merge_tolerances
+from .check import check_certificate, check_refutation
 from .discrete import discrete_precheck, from_continuous
 from .discrete_check import check_discrete_kyp_certificate, check_discrete_refutation
-from .lmi import check_solver, solve_kyp_lmi
-from .reduction import feedthrough_split, symmetric_correction
-from .riccati import pr_riccati, spr_riccati
-from .sweep import sweep_test
+from .lmi import check_solver
+from .routes import Outcome, exact_route, lmi_route, sweep_route
+from .verdict import SOLVER_STATUS_MAP, Verdict, map_solver_status
 
 __all__ = [
     "Verdict",
@@ -121,55 +156,11 @@ __all__ = [
 ]
 
 
-class Verdict(str, enum.Enum):
-    """The three-way outcome of a certification."""
-
-    CERTIFIED = "certified"
-    REFUTED = "refuted"
-    INCONCLUSIVE = "inconclusive"
-
-    def __str__(self) -> str:
-        return self.value
-
-
-#: How a cvxpy solver status maps to a verdict. ``None`` means "no verdict
-#: from the status": the margin ``t*`` and the independent check of ``P``
-#: decide. No status maps to CERTIFIED, and any status not listed is
-#: INCONCLUSIVE (see :func:`map_solver_status`). The margin program is always
-#: feasible and bounded, so "infeasible" and "unbounded" mean solver failure.
-SOLVER_STATUS_MAP: Mapping[str, Verdict | None] = {
-    "optimal": None,
-    "optimal_inaccurate": Verdict.INCONCLUSIVE,
-    "infeasible": Verdict.INCONCLUSIVE,
-    "infeasible_inaccurate": Verdict.INCONCLUSIVE,
-    "unbounded": Verdict.INCONCLUSIVE,
-    "unbounded_inaccurate": Verdict.INCONCLUSIVE,
-    "infeasible_or_unbounded": Verdict.INCONCLUSIVE,
-    "user_limit": Verdict.INCONCLUSIVE,
-    "solver_error": Verdict.INCONCLUSIVE,
-    "timeout": Verdict.INCONCLUSIVE,
-    "unknown": Verdict.INCONCLUSIVE,
-}
-
-
-def map_solver_status(status: Any) -> Verdict | None:
-    """Map a solver status through :data:`SOLVER_STATUS_MAP` (unknown: INCONCLUSIVE).
-
-    Examples
-    --------
-    >>> map_solver_status("optimal") is None, map_solver_status("optimal_inaccurate").value
-    (True, 'inconclusive')
-    >>> map_solver_status("something new").value
-    'inconclusive'
-    """
-    return SOLVER_STATUS_MAP.get(str(status).lower(), Verdict.INCONCLUSIVE)
-
-
 #: The default tolerances (see the module docstring).
 DEFAULT_TOLERANCES: Mapping[str, float] = {
     **_EXACT_DEFAULTS,
     "rtol": 0.0,
-    "eq_rtol": 1e-9,
+    "eq_rtol": 0.0,
     "pr_rtol": 1e-7,
     "lmi_tol": 0.0,
 }
@@ -245,30 +236,48 @@ class Certificate:
         The realization that was certified (the one passed in, or the one
         ``control.tf2ss`` gave for a transfer function).
     P : numpy.ndarray or None
-        The KYP matrix of ``system`` when CERTIFIED, else None. For
-        ``D = 0`` it satisfies ``P > 0``, ``PA + A'P < 0`` and ``PB = C'``;
-        see :mod:`lmispr.certify.reduction` for the general feedthrough.
+        The KYP matrix of ``system`` when CERTIFIED, else None:
+        ``T^-T P_working T^-1`` when there is a working realization. For
+        ``D = 0`` it satisfies ``P > 0``, ``PA + A'P < 0`` and ``PB = C'``
+        (in exact arithmetic; in floating point when
+        ``evidence["P_checked_in_given"]``, see the module docstring); see
+        :mod:`lmispr.certify.reduction` for the general feedthrough.
     margins : dict
-        From :func:`lmispr.certify.check.check_kyp_certificate`: ``P_min_eig_rel``
-        (``lambda_min(P) / ||P||``), ``lyapunov_min_eig_rel``
-        (``lambda_min(-(PA + A'P)) / (||P|| ||A||)``), ``PB_residual_rel``
-        (``||PB - C'|| / ||C||`` on the null space of ``D + D'``),
-        ``kyp_block_min_eig_rel`` (``D != 0``: the full KYP matrix), the
-        Jacobi-scaled ``*_scaled`` margins that decide, and
-        ``hurwitz_margin`` (``-max Re lambda(A) / ||A||``, balanced).
+        From :func:`lmispr.certify.check.check_kyp_certificate` on the
+        realization where the certificate was checked (``working`` if any):
+        ``P_min_eig_rel`` (``lambda_min(P) / ||P||``),
+        ``lyapunov_min_eig_rel`` (``lambda_min(-(PA + A'P)) / (||P|| ||A||)``),
+        ``PB_residual_rel`` (``||PB - C'|| / ||C||`` on the null space of
+        ``D + D'``), ``kyp_block_min_eig_rel`` (``D != 0``: the full KYP
+        matrix), the Jacobi-scaled ``*_scaled`` margins that decide, and
+        ``hurwitz_margin`` (``min -Re lambda / |lambda|`` over the
+        eigenvalues of ``A``, a coordinate-free damping ratio).
     evidence : dict
         ``reason`` and the witness or the diagnostics (frequencies in the
         units of ``system``): for example ``{"reason":
         "hermitian_part_not_positive_definite", "omega": w, "lambda_min":
-        l, "rho": r}``; ``null_dim`` is the dimension of the null space of
-        ``D + D'`` used by the certificate.
+        l, "rho": r}``, with the decided value, its threshold and its error
+        bound (``*_error_bound``); ``null_dim`` is the dimension of the null
+        space of ``D + D'`` used by the certificate; ``working_realization``
+        (``"modal"`` or ``"given"``), ``similarity_condition``,
+        ``similarity_residuals``, ``P_checked_in_given`` and
+        ``certificate_transfers`` describe the working realization.
     solver : dict
-        ``name`` (``"riccati"``, ``"CLARABEL"``, ``"SCS"``, ... or None),
-        ``status`` and ``seconds`` (and the LMI margin ``t``).
+        ``name`` (``"riccati"``, ``"invariant"`` for the lossless-split PR
+        certificate, ``"CLARABEL"``, ``"SCS"``, ... or None), ``status`` and
+        ``seconds`` (and the LMI margin ``t``).
     tolerances : dict
         The tolerances used (see the module docstring).
     seconds : float
         Total wall-clock time.
+    working : StateSpaceData or None
+        The working realization ``(T^-1 A T, T^-1 B, C T, D)`` in which the
+        certificate was built and checked (:mod:`lmispr.certify.working`);
+        None when that is ``system`` itself.
+    T : numpy.ndarray or None
+        The similarity ``x = T x_w`` (None with ``working``).
+    P_working : numpy.ndarray or None
+        The KYP matrix of ``working``; ``P = T^-T P_working T^-1``.
     """
 
     verdict: Verdict
@@ -281,13 +290,18 @@ class Certificate:
     solver: dict[str, Any] = field(default_factory=dict)
     tolerances: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
+    working: StateSpaceData | None = None
+    T: np.ndarray | None = None
+    P_working: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "verdict", Verdict(self.verdict))
-        if self.P is not None:
-            P = np.array(self.P, dtype=float)
-            P.setflags(write=False)
-            object.__setattr__(self, "P", P)
+        for key in ("P", "T", "P_working"):
+            X = getattr(self, key)
+            if X is not None:
+                X = np.array(X, dtype=float)
+                X.setflags(write=False)
+                object.__setattr__(self, key, X)
 
     @property
     def is_spr(self) -> bool:
@@ -313,12 +327,16 @@ class Certificate:
                pr_rtol: float | None = None) -> bool:
         """Independent numpy re-check of the stored witness.
 
-        CERTIFIED: :func:`lmispr.certify.check.check_kyp_certificate` on ``system`` and
-        ``P`` (eigenvalues by ``numpy.linalg.eigvalsh``), with the stored
+        CERTIFIED: :func:`lmispr.certify.check.check_certificate`: the KYP
+        check of ``P`` on ``system`` (eigenvalues by ``numpy.linalg.eigvalsh``)
+        or, with a working realization, the similarity residuals, the KYP
+        check of ``P_working`` on ``working``, and ``P`` on ``system`` (or
+        its consistency with ``T^-T P_working T^-1`` where the given
+        coordinates are too ill-conditioned for that check), with the stored
         tolerances unless overridden. REFUTED: the refutation witness is
-        recomputed from ``system`` (the eigenvalue, the Hermitian part at
-        ``omega`` by a dense solve, or the matrix condition). INCONCLUSIVE:
-        False.
+        recomputed from ``system`` against its rounding-error bound (the
+        eigenvalue, the Hermitian part at ``omega`` by dense solves, or the
+        matrix condition). INCONCLUSIVE: False.
 
         Examples
         --------
@@ -326,18 +344,16 @@ class Certificate:
         >>> certify_spr(([[-1.0]], [[1.0]], [[-1.0]])).verify()
         True
         """
-        s = self.system
-        if s.is_discrete:
+        if self.system.is_discrete:
             return self._verify_discrete(rtol, pr_rtol)
         if self.verdict is Verdict.CERTIFIED:
-            if self.P is None:
+            if self.P is None or (self.working is not None and (self.T is None or self.P_working is None)):
                 return False
-            chk = check_kyp_certificate(s.A, s.B, s.C, s.D, self.P, strict=self.strict,
-                                        null_dim=int(self.evidence.get("null_dim", 0)),
-                                        rtol=self._tol("rtol", rtol), eq_rtol=self._tol("eq_rtol", eq_rtol),
-                                        pr_rtol=self._tol("pr_rtol", pr_rtol),
-                                        feedthrough_tol=self._tol("feedthrough_tol", None))
-            return bool(chk.ok)
+            tols = {"rtol": self._tol("rtol", rtol), "eq_rtol": self._tol("eq_rtol", eq_rtol),
+                    "pr_rtol": self._tol("pr_rtol", pr_rtol), "feedthrough_tol": self._tol("feedthrough_tol", None)}
+            ok, _, _ = check_certificate(self.system, self.P, self.strict, int(self.evidence.get("null_dim", 0)), tols,
+                                         working=self.working, T=self.T, P_working=self.P_working)
+            return bool(ok)
         if self.verdict is Verdict.REFUTED:
             return check_refutation(self.system, self.evidence, self.strict,
                                     {k: self._tol(k, None) for k in _HAM_KEYS})
@@ -368,36 +384,53 @@ class Certificate:
         >>> c2.verdict.value, c2.verify(), float(c2.P[0, 0])
         ('certified', True, 2.0)
         """
-        s = self.system
+        def system(x: StateSpaceData) -> dict[str, Any]:
+            return {"A": _to_json(x.A), "B": _to_json(x.B), "C": _to_json(x.C), "D": _to_json(x.D),
+                    "n": int(x.nstates), "m": int(x.ninputs),
+                    "dt": (True if x.dt is True else float(x.dt)) if x.is_discrete else None}
+
+        def matrix(X: np.ndarray | None) -> Any:
+            return None if X is None else _to_json(X)
+
         return {
             "verdict": self.verdict.value,
             "strict": bool(self.strict),
             "method": self.method,
-            "system": {"A": _to_json(s.A), "B": _to_json(s.B), "C": _to_json(s.C), "D": _to_json(s.D),
-                       "n": int(s.nstates), "m": int(s.ninputs),
-                       "dt": (True if s.dt is True else float(s.dt)) if s.is_discrete else None},
-            "P": None if self.P is None else _to_json(self.P),
+            "system": system(self.system),
+            "P": matrix(self.P),
             "margins": _to_json(self.margins),
             "evidence": _to_json(self.evidence),
             "solver": _to_json(self.solver),
             "tolerances": _to_json(self.tolerances),
             "seconds": float(self.seconds),
+            "working": None if self.working is None else system(self.working),
+            "T": matrix(self.T),
+            "P_working": matrix(self.P_working),
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "Certificate":
         """Inverse of :meth:`to_dict`."""
-        sd = d["system"]
-        n, m = int(sd.get("n", len(sd["A"]))), int(sd.get("m", len(sd["D"])))
-        A = np.asarray(sd["A"], dtype=float).reshape(n, n)
-        B = np.asarray(sd["B"], dtype=float).reshape(n, m)
-        C = np.asarray(sd["C"], dtype=float).reshape(m, n)
-        D = np.asarray(sd["D"], dtype=float).reshape(m, m)
-        P = None if d.get("P") is None else np.asarray(d["P"], dtype=float).reshape(n, n)
+
+        def system(sd: Mapping[str, Any]) -> StateSpaceData:
+            n, m = int(sd.get("n", len(sd["A"]))), int(sd.get("m", len(sd["D"])))
+            return StateSpaceData(np.asarray(sd["A"], dtype=float).reshape(n, n),
+                                  np.asarray(sd["B"], dtype=float).reshape(n, m),
+                                  np.asarray(sd["C"], dtype=float).reshape(m, n),
+                                  np.asarray(sd["D"], dtype=float).reshape(m, m), sd.get("dt"))
+
+        s = system(d["system"])
+        n = s.nstates
+
+        def matrix(key: str) -> np.ndarray | None:
+            return None if d.get(key) is None else np.asarray(d[key], dtype=float).reshape(n, n)
+
         return cls(verdict=Verdict(d["verdict"]), strict=bool(d["strict"]), method=str(d["method"]),
-                   system=StateSpaceData(A, B, C, D, sd.get("dt")), P=P, margins=_from_json(dict(d.get("margins", {}))),
+                   system=s, P=matrix("P"), margins=_from_json(dict(d.get("margins", {}))),
                    evidence=_from_json(dict(d.get("evidence", {}))), solver=_from_json(dict(d.get("solver", {}))),
-                   tolerances=_from_json(dict(d.get("tolerances", {}))), seconds=float(d.get("seconds", 0.0)))
+                   tolerances=_from_json(dict(d.get("tolerances", {}))), seconds=float(d.get("seconds", 0.0)),
+                   working=None if d.get("working") is None else system(d["working"]), T=matrix("T"),
+                   P_working=matrix("P_working"))
 
     def __repr__(self) -> str:
         extra = ""
@@ -410,86 +443,6 @@ class Certificate:
                 f"solver={self.solver.get('name')!r}, seconds={self.seconds:.3g})")
 
 
-def _make(verdict: Verdict, strict: bool, method: str, data: StateSpaceData, t0: float, *,
-          P: np.ndarray | None = None, margins: Mapping[str, float] | None = None,
-          evidence: Mapping[str, Any] | None = None, solver: Mapping[str, Any] | None = None,
-          tols: Mapping[str, float]) -> Certificate:
-    return Certificate(verdict=verdict, strict=strict, method=method, system=data, P=P,
-                       margins=dict(margins or {}), evidence=dict(evidence or {}), solver=dict(solver or {}),
-                       tolerances=dict(tols), seconds=time.perf_counter() - t0)
-
-
-def _check(data: StateSpaceData, P: np.ndarray, strict: bool, null_dim: int, tols: Mapping[str, float]):
-    return check_kyp_certificate(data.A, data.B, data.C, data.D, P, strict=strict, null_dim=null_dim,
-                                 rtol=tols["rtol"], eq_rtol=tols["eq_rtol"], pr_rtol=tols["pr_rtol"],
-                                 feedthrough_tol=tols["feedthrough_tol"])
-
-
-def _ev_from_test(res: AxisTest) -> dict[str, Any]:
-    ev = dict(res.evidence)
-    ev["reason"] = res.reason
-    an = res._analysis
-    if an is not None:
-        ev["null_dim"] = int(an.null_dim)
-    return ev
-
-
-def _lmi(data: StateSpaceData, strict: bool, tols: Mapping[str, float], solver: Any,
-         solver_options: Any, time_limit: float | None, evidence: dict[str, Any]
-         ) -> tuple[Verdict, np.ndarray | None, dict, dict, dict]:
-    """The KYP-LMI route: necessary conditions, the SDP, the check, then a sweep for evidence.
-
-    Returns ``(verdict, P, margins, evidence, solver_info)``.
-    """
-    ht = {k: tols[k] for k in _HAM_KEYS}
-    nec = necessary_conditions(data, strict=strict, **ht)
-    ev = dict(evidence)
-    ev.update(_ev_from_test(nec))
-    if nec.holds is False:
-        return Verdict.REFUTED, None, {}, _ev_from_test(nec), {"name": None, "status": "not run"}
-    null_dim = int(nec._analysis.null_dim)
-    ev["null_dim"] = null_dim
-    if data.nstates == 0:
-        P = np.zeros((0, 0))
-        chk = _check(data, P, strict, null_dim, tols)
-        if chk.ok:
-            ev["reason"] = "spr" if strict else "pr"
-            return Verdict.CERTIFIED, P, dict(chk.margins), ev, {"name": "static", "status": "verified"}
-        return Verdict.INCONCLUSIVE, None, dict(chk.margins), ev, {"name": "static", "status": "failed"}
-    an = nec._analysis
-    sd, sc = an.scaled, an.scaling
-    D = None if not np.any(sd.D != 0) and null_dim == data.ninputs else sd.D
-    res = solve_kyp_lmi(sd.A, sd.B, sd.C, D, strict=strict, null_dim=null_dim, solver=solver,
-                        solver_options=solver_options, time_limit=time_limit)
-    info = {"name": res.solver, "status": res.status, "seconds": res.seconds, "t": res.t,
-            "attempts": [dict(a) for a in res.attempts]}
-    mapped = map_solver_status(res.status)
-    ev["lmi_t"] = res.t
-    margins: dict[str, float] = {}
-    if mapped is None and res.P is not None and res.t > tols["lmi_tol"]:
-        P = sc.P_to_original(res.P)
-        if null_dim:
-            W2 = feedthrough_split(data.D, null_dim).W2
-            P = symmetric_correction(P, data.B, data.C, W2)
-        chk = _check(data, P, strict, null_dim, tols)
-        margins = dict(chk.margins)
-        if chk.ok:
-            ev["reason"] = "spr" if strict else "pr"
-            return Verdict.CERTIFIED, P, margins, ev, info
-        ev["lmi_check_failures"] = list(chk.failures)
-    # no certificate: look for a checkable witness with a dense frequency sweep
-    sw = sweep_test(data, strict=strict, **ht)
-    if sw.holds is False:
-        wev = _ev_from_test(sw)
-        wev["lmi_t"] = res.t
-        wev["lmi_status"] = res.status
-        return Verdict.REFUTED, None, margins, wev, info
-    ev["reason"] = ("lmi_" + res.status) if mapped is not None else (
-        "lmi_margin_not_positive" if not res.t > tols["lmi_tol"] else "lmi_certificate_failed_check")
-    ev["sweep_min_rho"] = sw.evidence.get("min_rho")
-    return Verdict.INCONCLUSIVE, None, margins, ev, info
-
-
 def _certify_discrete(data: StateSpaceData, strict: bool, method: str, solver: Any, solver_options: Any,
                       time_limit: float | None, lmi_max_states: int | None, tols: dict[str, float],
                       t0: float) -> Certificate:
@@ -500,8 +453,9 @@ def _certify_discrete(data: StateSpaceData, strict: bool, method: str, solver: A
         c = _certify(image.continuous, strict, method, solver, solver_options, time_limit, lmi_max_states, tols)
         step = from_continuous(data, image, strict, tols, verdict=c.verdict.value, P=c.P, evidence=c.evidence,
                                solver=c.solver, margins=c.margins)
-    return _make(Verdict(step.verdict), strict, method, data, t0, P=step.P, margins=step.margins,
-                 evidence=step.evidence, solver=step.solver, tols=tols)
+    return Certificate(verdict=Verdict(step.verdict), strict=strict, method=method, system=data, P=step.P,
+                       margins=dict(step.margins or {}), evidence=dict(step.evidence or {}),
+                       solver=dict(step.solver or {}), tolerances=dict(tols), seconds=time.perf_counter() - t0)
 
 
 def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: Any,
@@ -519,61 +473,25 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
     data = as_statespace_data(sys, "sys", square=True, dt=dt, allow_discrete=True)
     if data.is_discrete:
         return _certify_discrete(data, strict, method, solver, solver_options, time_limit, lmi_max_states, tols, t0)
-    ht = {k: tols[k] for k in _HAM_KEYS}
     if method == "sweep":
-        sw = sweep_test(data, strict=strict, **ht)
-        ev = _ev_from_test(sw)
-        verdict = Verdict.REFUTED if sw.holds is False else Verdict.INCONCLUSIVE
-        if sw.holds is True:        # a static gain: the necessary conditions decide, but the sweep
-            ev["reason"] = "sweep_never_certifies"   # never certifies
-        return _make(verdict, strict, method, data, t0, evidence=ev, solver={"name": None, "status": "sweep"},
-                     tols=tols)
-    if method == "lmi":
-        v, P, mg, ev, info = _lmi(data, strict, tols, solver, solver_options, time_limit, {})
-        return _make(v, strict, method, data, t0, P=P, margins=mg, evidence=ev, solver=info, tols=tols)
-    # "auto" and "hamiltonian": the exact test decides
-    ts = time.perf_counter()
-    res, P = (spr_riccati if strict else pr_riccati)(data, **ht)
-    ev = _ev_from_test(res)
-    exact = {"holds": res.holds, "reason": res.reason, "seconds": time.perf_counter() - ts}
-    if res.holds is False:
-        return _make(Verdict.REFUTED, strict, method, data, t0, evidence=ev,
-                     solver={"name": None, "status": "exact test", "seconds": exact["seconds"]}, tols=tols)
-    null_dim = int(ev.get("null_dim", 0))
-    fail_msg: list[str] = []
-    if res.holds is True and P is not None:
-        chk = _check(data, P, strict, null_dim, tols)
-        info = {"name": "static" if data.nstates == 0 else "riccati", "status": "verified" if chk.ok else "failed",
-                "seconds": time.perf_counter() - ts}
-        if chk.ok:
-            mg = dict(chk.margins)
-            mg["hurwitz_margin"] = float(ev.get("hurwitz_margin", float("nan")))
-            return _make(Verdict.CERTIFIED, strict, method, data, t0, P=P, margins=mg, evidence=ev,
-                         solver=info, tols=tols)
-        fail_msg = list(chk.failures)
-    if method == "hamiltonian":
-        ev["reason"] = "no_verified_certificate" if res.holds else res.reason
-        ev["riccati_check_failures"] = fail_msg
-        return _make(Verdict.INCONCLUSIVE, strict, method, data, t0, evidence=ev,
-                     solver={"name": "riccati", "status": "failed"}, tols=tols)
-    # auto: fall back to the LMI
-    base = {"exact_test": exact}
-    if fail_msg:
-        base["riccati_check_failures"] = fail_msg
-    if lmi_max_states is not None and data.nstates > lmi_max_states:
-        ev.update(base)
-        ev["reason"] = "no_verified_certificate" if res.holds else res.reason
-        ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
-        return _make(Verdict.INCONCLUSIVE, strict, method, data, t0, evidence=ev,
-                     solver={"name": None, "status": "lmi skipped"}, tols=tols)
-    v, P2, mg, ev2, info = _lmi(data, strict, tols, solver, solver_options, time_limit, base)
-    if res.holds is True and v is Verdict.REFUTED:
-        # the exact test and the sweep disagree: a witness exists, so report it, but say so
-        ev2["exact_test"] = exact
-    if v is Verdict.CERTIFIED:
-        mg["hurwitz_margin"] = float(ev.get("hurwitz_margin", float("nan")))
-        ev2.setdefault("exact_test", exact)
-    return _make(v, strict, method, data, t0, P=P2, margins=mg, evidence=ev2, solver=info, tols=tols)
+        out = sweep_route(data, strict, tols)
+    elif method == "lmi":
+        out = lmi_route(data, strict, tols, solver, solver_options, time_limit, {})
+    else:                        # "auto" and "hamiltonian": the exact test decides
+        out, an, ev = exact_route(data, strict, tols)
+        if out is None and method == "hamiltonian":
+            out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": "riccati", "status": "failed"})
+        elif out is None and lmi_max_states is not None and data.nstates > lmi_max_states:
+            ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
+            out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": None, "status": "lmi skipped"})
+        elif out is None:        # auto: the LMI is the last resort
+            base = {k: ev[k] for k in ("exact_test", "riccati", "riccati_check_failures") if k in ev}
+            out = lmi_route(data, strict, tols, solver, solver_options, time_limit, base,
+                            an if an.holds is not False else None)
+    return Certificate(verdict=out.verdict, strict=strict, method=method, system=data, P=out.P,
+                       margins=dict(out.margins), evidence=dict(out.evidence), solver=dict(out.solver),
+                       tolerances=dict(tols), seconds=time.perf_counter() - t0, working=out.working, T=out.T,
+                       P_working=out.P_working)
 
 
 def certify_spr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any = None,
@@ -589,9 +507,11 @@ def certify_spr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any =
         object with ``dt > 0``, or matrices with ``dt=``; see
         :mod:`lmispr.certify.discrete`).
     method : {"auto", "hamiltonian", "lmi", "sweep"}
-        ``"auto"`` (default): the exact imaginary-axis test of
+        ``"auto"`` (default): on the working realization of
+        :mod:`lmispr.certify.working`, the exact imaginary-axis test of
         :mod:`lmispr.certify.exact` decides; a KYP matrix is then built from a
-        Riccati equation and checked, falling back to the LMI if that fails.
+        Riccati equation and checked, falling back to the LMI (the last
+        resort) if that fails.
         ``"hamiltonian"``: the same without the LMI fallback.
         ``"lmi"``: closed-form necessary conditions, then the KYP LMI of
         :func:`lmispr.certify.lmi.solve_kyp_lmi` (margin maximised), the check, and a
@@ -674,9 +594,9 @@ def certify_pr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any = 
     >>> from lmispr.certify import certify_pr
     >>> certify_pr(control.tf([1, 0], [1, 0.2, 1])).verdict.value
     'certified'
-    >>> c = certify_pr(([[0.0]], [[1.0]], [[1.0]]))           # 1/s: lossless, decided by the LMI
+    >>> c = certify_pr(([[0.0]], [[1.0]], [[1.0]]))           # 1/s: lossless, an invariant-subspace certificate
     >>> c.verdict.value, c.solver["name"]
-    ('certified', 'CLARABEL')
+    ('certified', 'invariant')
     >>> certify_pr(control.tf([1, -1], [1, 1])).verdict.value
     'refuted'
     >>> certify_pr(control.tf([1, 1], [1, 0], 0.1)).verdict.value       # (z + 1)/z: lossless at z = -1

@@ -35,10 +35,14 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..systems import StateSpaceData, symmetrize
-from .analysis import _EPS, _RHO_FLOOR, _RHO_RESOLVED
+from .analysis import _EPS, _RHO_FLOOR
 from .check import (KYPCheck, _check_P_definite, _exact_matmul, _exact_positive_definite, _fractions,
                     _jacobi_min_eig, _norm_bound, _Tally)
 from .realization import hidden_mode_test
+
+#: ``lambda_min(G + G^H)`` is resolved when it exceeds this times the magnitude of the summed terms of ``G``
+#: (the level the continuous exact test used before its decisions moved to :mod:`lmispr.certify.decisions`).
+_RHO_RESOLVED = 1e3 * _EPS
 
 __all__ = [
     "discrete_kyp_matrix",

@@ -152,7 +152,13 @@ def _pr_holds(d: StateSpaceData, tols: Mapping[str, float]) -> bool | None:
         return False
     if r.reason == "not_hurwitz" and float(ev.get("eigenvalue_real", 0.0)) > -float(ev.get("real_part_threshold", 0.0)):
         return False
-    return pr_test(d, **ht).holds
+    res = pr_test(d, **ht)
+    if res.holds is None and res.reason in ("hermitian_part_undecided", "marginally_stable"):
+        # touching points (a zero on the axis) that rounding cannot resolve: a verified certificate
+        # decides (the exact route, then the LMI for small systems)
+        c = certify_pr(d, lmi_max_states=60, **tols)
+        return True if c.verdict is Verdict.CERTIFIED else False if c.verdict is Verdict.REFUTED else None
+    return res.holds
 
 
 # --------------------------------------------------------------------------------- the axis split
@@ -360,21 +366,22 @@ def _certify_at(T: StateSpaceData, tols: Mapping[str, float]) -> Certificate:
 def _finish(kind: str, make: Callable[[float], StateSpaceData | None], lo: float, hi: float, width: float,
             tols: Mapping[str, float], certify: Callable[[StateSpaceData, float], Certificate | None], n: int,
             t0: float, details: dict[str, Any], reason: str = "bisection") -> PassivityIndex:
-    """Certify at ``lo`` and refute at ``hi``, stepping outwards a few times when a verdict is missing."""
+    """Certify at ``lo`` and refute at ``hi``, stepping outwards (geometrically, up to ``4^12`` widths) when a verdict is missing."""
     cert = ref = None
-    for _ in range(6):
+    # geometric steps: next to the boundary the margin is below its rounding bound (INCONCLUSIVE)
+    for k in range(12):
         T = make(lo)
         cert = certify(T, lo) if T is not None else None
         if cert is not None and cert.verdict is Verdict.CERTIFIED and cert.verify():
             break
-        lo -= 4.0 * width
+        lo -= width * 4.0 ** (k + 1)
         cert = None
-    for _ in range(6):
+    for k in range(12):
         T = make(hi)
         ref = certify_pr(T, **tols) if T is not None else None
         if ref is not None and ref.verdict is Verdict.REFUTED and ref.verify():
             break
-        hi += 4.0 * width
+        hi += width * 4.0 ** (k + 1)
         ref = None
     details.update(width=width)
     return PassivityIndex(kind, float(lo) if cert is not None else -math.inf, float(hi) if ref is not None

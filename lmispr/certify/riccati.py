@@ -19,12 +19,13 @@ import scipy.linalg as sla
 
 from ..systems import symmetrize
 from .analysis import AxisTest, _Analysis, _result
-from .exact import _pr_analysis, _spr_analysis
+from .exact import _spr_analysis
 from .reduction import feedthrough_split, symmetric_correction
 
 __all__ = [
     "spr_riccati",
-    "pr_riccati",
+    "strict_working_certificate",
+    "certificate_to_given",
 ]
 
 
@@ -45,20 +46,21 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
         return None, f"the Hamiltonian has {sdim} stable eigenvalues, expected {N}"
     U1, U2 = Z[:N, :N], Z[N:, :N]
     try:
-        cnd = np.linalg.cond(U1)
-        if not np.isfinite(cnd) or cnd > 1e12:
-            return None, f"ill-conditioned stable subspace (cond {cnd:.3g})"
-        X = symmetrize(np.linalg.solve(U1.T, U2.T).T)
-    except np.linalg.LinAlgError as exc:
+        lu = sla.lu_factor(U1)
+        rcond = float(sla.lapack.dgecon(lu[0], float(np.abs(U1).sum(axis=0).max()), norm="1")[0])
+        if not rcond > 1e-12:
+            return None, f"ill-conditioned stable subspace (1-norm condition estimate {1.0 / max(rcond, 1e-300):.3g})"
+        X = symmetrize(sla.lu_solve(lu, U2.T, trans=1).T)             # X = U2 U1^-1
+    except (np.linalg.LinAlgError, ValueError) as exc:
         return None, f"stable subspace: {exc}"
     H = an.ham
-    F = H[:N, :N]
     G = -H[:N, N:]
-    Fcl = F - G @ X          # Hurwitz for the stabilizing solution (then Delta > 0; checked below)
-    try:
-        Delta = symmetrize(sla.solve_continuous_lyapunov(Fcl.T, -np.eye(N)))
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        return None, f"Lyapunov solve: {exc}"
+    # F_cl = F - G X = U1 T11 U1^-1 (T11: the stable block of the ordered Schur form), so
+    # F_cl' Delta + Delta F_cl = -I is T11' Y + Y T11 = -U1' U1 with Delta = U1^-T Y U1^-1:
+    # a quasi-triangular Sylvester solve, no second Schur decomposition
+    Delta = _closed_loop_lyapunov(T[:N, :N], lu, U1)
+    if Delta is None:
+        return None, "Lyapunov solve of the Riccati closed loop failed"
     if not np.all(np.isfinite(Delta)) or np.any(np.diag(Delta) <= 0):
         return None, "the Riccati closed loop is not Hurwitz"
     P0 = -X
@@ -83,8 +85,18 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
     return best, "ok"
 
 
+def _closed_loop_lyapunov(T11: np.ndarray, lu: Any, U1: np.ndarray) -> np.ndarray | None:
+    """``Delta`` with ``F_cl' Delta + Delta F_cl = -I``, ``F_cl = U1 T11 U1^-1``, by LAPACK ``trsyl``."""
+    Y, scale, info = sla.lapack.dtrsyl(T11, T11, -(U1.T @ U1), trana="T", tranb="N")
+    if info < 0 or not scale > 0 or not np.all(np.isfinite(Y)):
+        return None
+    Y = Y / scale
+    W = sla.lu_solve(lu, Y, trans=1)                   # U1^-T Y
+    return symmetrize(sla.lu_solve(lu, W.T, trans=1).T)   # (U1^-T Y) U1^-1
+
+
 def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:
-    """Map a scaled certificate back and polish the equality ``(P B - C') W2 = 0``."""
+    """Map a scaled certificate to the working realization and polish ``(P B - C') W2 = 0`` there."""
     P = an.scaling.P_to_original(Ps)
     if null_dim and P.size:
         d = an.data
@@ -92,12 +104,52 @@ def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:
     return P
 
 
+def strict_working_certificate(an: _Analysis) -> tuple[np.ndarray | None, str]:
+    """The strict KYP matrix of the working realization ``an.data`` (after a strict test that holds).
+
+    Returns ``(P_w, message)``; ``P_w`` is None when the construction fails.
+
+    Examples
+    --------
+    >>> from lmispr.certify.exact import _spr_analysis
+    >>> an = _spr_analysis(([[-1.0]], [[1.0]], [[2.0]]), {}, want_schur=True)
+    >>> P, msg = strict_working_certificate(an)
+    >>> msg, P.shape
+    ('ok', (1, 1))
+    """
+    if an.data.nstates == 0:
+        return np.zeros((0, 0)), "static"
+    Pr, msg = _riccati_Pr(an)
+    if Pr is None:
+        return None, msg
+    return _finish_P(an, an.reduction.lift(Pr), an.null_dim), msg
+
+
+def certificate_to_given(an: _Analysis, P_w: np.ndarray) -> np.ndarray:
+    """``T^-T P_w T^-1``, polished so that ``(P B - C') W2 = 0`` holds in the given coordinates too.
+
+    Examples
+    --------
+    >>> from lmispr.certify.exact import _spr_analysis
+    >>> an = _spr_analysis(([[-1.0]], [[1.0]], [[2.0]]), {}, want_schur=True)
+    >>> float(certificate_to_given(an, strict_working_certificate(an)[0])[0, 0])
+    2.0
+    """
+    P = an.work.P_to_given(P_w)
+    if an.null_dim and P.size and not an.work.identity:
+        g = an.given
+        P = symmetric_correction(P, g.B, g.C, feedthrough_split(g.D, an.null_dim).W2)
+    return P
+
+
 def spr_riccati(sys: Any, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
     """Exact SPR test and, when it holds, a KYP certificate from a Riccati equation.
 
-    The certificate is for the realization passed in (after
-    :func:`lmispr.systems.as_statespace_data`); it is *not* checked here
-    (use :func:`lmispr.certify.check.check_kyp_certificate`, or
+    The Riccati equation is solved on the working realization
+    (:mod:`lmispr.certify.working`) and the certificate mapped to the
+    realization passed in (after :func:`lmispr.systems.as_statespace_data`);
+    it is *not* checked here (use
+    :func:`lmispr.certify.check.check_kyp_certificate`, or
     :func:`lmispr.certify.certify_spr`, which checks it). ``P`` is None when
     the test does not hold or the construction fails; the reason is then in
     ``evidence["riccati"]``.
@@ -113,56 +165,8 @@ def spr_riccati(sys: Any, **tolerances: float) -> tuple[AxisTest, np.ndarray | N
     an = _spr_analysis(sys, tolerances, want_schur=True)
     P = None
     if an.holds is True:
-        if an.data.nstates == 0:
-            P = np.zeros((0, 0))
-            an.evidence["riccati"] = "static"
-        else:
-            Pr, msg = _riccati_Pr(an)
-            an.evidence["riccati"] = msg
-            if Pr is not None:
-                P = _finish_P(an, an.reduction.lift(Pr), an.null_dim)
-    return _result(an, t0), P
-
-
-def pr_riccati(sys: Any, *, delta: float = 2e-9, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:
-    """Exact PR test and, when it holds for a Hurwitz ``A``, a non-strict certificate.
-
-    When ``G`` is SPR the strict certificate of :func:`spr_riccati` is used.
-    Otherwise the strict certificate of ``G + delta I`` (``delta`` relative
-    to the gain of ``G``; SPR whenever ``G`` is PR and ``A`` is Hurwitz)
-    satisfies the non-strict KYP inequality of ``G`` up to ``2 delta``, within
-    the default ``pr_rtol`` of :func:`lmispr.certify.check.check_kyp_certificate`.
-    ``P`` is None when this fails (for example for weak SPR systems with
-    ``D = 0``, where the regularised Riccati equation is too ill-conditioned);
-    use the LMI then.
-
-    Examples
-    --------
-    >>> from lmispr.certify.riccati import pr_riccati
-    >>> res, P = pr_riccati(([[-1.0]], [[1.0]], [[1.0]], [[0.5]]))
-    >>> res.holds, P is not None
-    (True, True)
-    """
-    t0 = time.perf_counter()
-    an = _pr_analysis(sys, tolerances)
-    P = None
-    if an.holds is True:
-        tols = dict(an.tols)
-        s_res, s_P = spr_riccati(an.data, **tols)
-        if s_res.holds is True and s_P is not None:
-            an.evidence["riccati"] = "strict"
-            P = s_P
-        elif an.null_dim:
-            an.evidence["riccati"] = "not attempted: D + D' is singular (use the LMI)"
-        elif an.data.nstates:
-            sc = an.scaling
-            d = an.data
-            dlt = delta * an.gref / sc.g ** 2
-            shifted = (d.A, d.B, d.C, d.D + dlt * np.eye(d.ninputs))
-            r2, P2 = spr_riccati(shifted, **tols)
-            an.evidence["riccati"] = f"regularised (delta = {dlt:.3g}): {r2.evidence.get('riccati', r2.reason)}"
-            if r2.holds is True and P2 is not None:
-                P = P2
-        else:
-            P = np.zeros((0, 0))
+        P_w, msg = strict_working_certificate(an)
+        an.evidence["riccati"] = msg
+        if P_w is not None:
+            P = certificate_to_given(an, P_w)
     return _result(an, t0), P

@@ -24,14 +24,18 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..systems import as_real_number, as_real_vector, as_statespace_data
-from .analysis import _RHO_FLOOR, _RHO_RESOLVED, AxisTest, _Analysis, _result, _setup
+from .analysis import _RHO_FLOOR, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
-from .frequency import FrequencyEvaluator
+from .decisions import Decision, decide, gamma, gamma_estimate
+from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin
 from .realization import scale_realization
+from .working import working_realization
 
 __all__ = [
     "sweep_grid",
     "sweep_test",
+    "frequency_decision",
+    "frequency_verdict",
     "hermitian_part",
     "frequency_sweep",
     "FrequencySweep",
@@ -136,27 +140,113 @@ def _scan(an: _Analysis, candidates: list[tuple[float, float, str]], grid: np.nd
     return best + (nev,)
 
 
-def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
-    """Set the verdict of a strict test whose (reduced) ``rho`` at ``w_s`` is at most ``tol``.
+def frequency_decision(an: _Analysis, w_s: float, src: str = "") -> dict[str, float]:
+    """The Hermitian-part margin at ``w_s`` (scaled units) by dense solves, with its error bound.
 
-    REFUTED (``hermitian_part_not_positive_definite``) unless ``G``'s own
-    Hermitian part there has ``lambda_min`` above :data:`_RHO_RESOLVED`
-    times the rounding scale of its evaluation; then it is undecided
-    (``hermitian_part_margin_below_tol``): ``G(jw) + G(jw)^H`` is positive
-    definite there, only by less than the tolerance.
+    On ``G`` (the working realization, with the bound of
+    :func:`~lmispr.certify.frequency.bounded_response` plus the similarity
+    term of :meth:`WorkingRealization.transfer_bound`, so that it is a
+    statement about the given system), or on the reduced system ``K`` when
+    that is the decision metric (its bound amplified by
+    ``1 + ||B2|| ||M2^-1 C2||``, the growth of rounding in forming ``K``).
+    Returns the numbers of :func:`~lmispr.certify.frequency.hermitian_margin`
+    and ``metric``.
+
+    Examples
+    --------
+    >>> from lmispr.certify.analysis import _setup
+    >>> an = _setup(([[-1.0]], [[1.0]], [[1.0]]), True, {})
+    >>> m = frequency_decision(an, 0.0)
+    >>> round(m["lam"], 12), bool(m["bound"] < 1e-14), m["metric"]
+    (2.0, True, 'G')
     """
-    wit = an.witness(w_s, rho, src)
-    an.evidence.update(wit)
-    an.evidence.update({"source": source or src, "threshold": tol})
-    # Resolvable: lambda_min of G's own Hermitian part above the rounding level of its evaluation,
-    # _RHO_RESOLVED times the magnitude of the summed terms C (jw - A)^-1 B + D (not of G itself,
-    # which can cancel to zero, as at a zero of G on the axis).
-    lam, gain, mag = an.ev.lambda_min_and_gain(np.array([w_s]))
-    if float(lam[0]) > _RHO_RESOLVED * max(float(mag[0]), float(gain[0])):
-        an.holds, an.reason = None, "hermitian_part_margin_below_tol"
-        an.evidence["resolution"] = _RHO_RESOLVED
+    reduced = an.ev_r is not None and src != "zero_of_G"
+    if reduced:
+        red = an.reduction
+        n = red.A_r.shape[0]
+        G, Mag, E = bounded_response(red.A_r, red.B_r, red.C_r, red.D_r, 1j * w_s)
+        B2 = an.scaled.B @ red.W2
+        E = E * (1.0 + float(np.linalg.norm(B2, 2) * np.linalg.norm(np.linalg.solve(red.M2, red.C2), 2)))
+        E_est = E * (gamma_estimate(4 * n) / gamma(4 * n))
     else:
-        an.holds, an.reason = False, "hermitian_part_not_positive_definite"
+        W = an.data
+        n = W.nstates
+        w = float(an.scaling.omega_to_original(w_s))
+        G, Mag, E, X, Y = bounded_response(W.A, W.B, W.C, W.D, 1j * w, solutions=True)
+        sim = an.work.transfer_bound(X, Y)
+        E_est = E * (gamma_estimate(4 * n) / gamma(4 * n)) + sim
+        E = E + sim
+    out = hermitian_margin(G, Mag, E, _RHO_FLOOR, E_est)
+    out["metric"] = "reduced" if reduced else "G"
+    return out
+
+
+def frequency_verdict(an: _Analysis, w_s: float, src: str, strict: bool) -> tuple[dict[str, float], Decision]:
+    """Decide the Hermitian part at ``w_s`` (scaled units) against the tolerance and its error bound.
+
+    Strict: a violation is ``lambda <= 2 tol ||S Mag S||`` (the tolerance
+    times the magnitude of the summed terms), decided by
+    :func:`~lmispr.certify.decisions.decide` on the numbers of
+    :func:`frequency_decision`; when the reduced system has a pole there (a
+    zero of ``G``) and does not decide, ``G``'s own margin is tried
+    (``m["metric"]`` says which decided). Non-strict: ``lambda < -2 tol mu``.
+    Returns the numbers and the :class:`~lmispr.certify.decisions.Decision`
+    (``holds`` False: a violation).
+
+    Examples
+    --------
+    >>> from lmispr.certify.analysis import _setup
+    >>> an = _setup(([[0.0, 1.0], [-1.0, -0.2]], [[0.0], [1.0]], [[0.0, 1.0]]), True, {})   # zero at DC
+    >>> frequency_verdict(an, 0.0, "zero_of_G", True)[1].holds
+    False
+    """
+    tol = an.tols["tol"]
+
+    def one(source: str) -> tuple[dict[str, float], Decision]:
+        m = frequency_decision(an, w_s, source)
+        thr = 2.0 * tol * m["nmag"] if strict else -2.0 * tol * m["mu"]
+        return m, decide(m["lam"], thr, m["bound"], estimate=m["estimate"])
+
+    m, d = one(src)
+    if strict and d.holds is not False and m["metric"] == "reduced":
+        m2, d2 = one("zero_of_G")
+        if d2.holds is False:
+            m, d = m2, d2
+    return m, d
+
+
+def _set_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None,
+                   strict: bool) -> None:
+    """Set the verdict of a test whose ``rho`` at ``w_s`` crossed its threshold (see :func:`frequency_verdict`).
+
+    A decided violation refutes (``hermitian_part_not_positive_definite``
+    for strict, ``hermitian_part_negative`` for non-strict tests); otherwise
+    the test is undecided (``hermitian_part_margin_below_tol`` or
+    ``hermitian_part_undecided``): ``G(jw) + G(jw)^H`` is then positive
+    definite beyond rounding (only by less than the tolerance), or the bound
+    swamps the margin, and the certificate decides.
+    """
+    an.evidence.update(an.witness(w_s, rho, src))
+    an.evidence.update({"source": source or src, "threshold": tol if strict else -tol})
+    m, d = frequency_verdict(an, w_s, src, strict)
+    if m["metric"] == "G":
+        an.evidence["metric"] = "G"
+    an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
+                        "lambda_scaled_threshold": d.threshold})
+    if d.holds is False:
+        an.holds, an.reason = False, ("hermitian_part_not_positive_definite" if strict else "hermitian_part_negative")
+    else:
+        an.holds, an.reason = None, ("hermitian_part_margin_below_tol" if strict else "hermitian_part_undecided")
+
+
+def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
+    """:func:`_set_violation` of a strict test (``rho <= tol``)."""
+    _set_violation(an, w_s, rho, src, tol, source, True)
+
+
+def _pr_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
+    """:func:`_set_violation` of a non-strict test (``rho < -tol``)."""
+    _set_violation(an, w_s, rho, src, tol, source, False)
 
 
 def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **tolerances: float) -> AxisTest:
@@ -199,10 +289,7 @@ def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **
     if viol and strict:
         _strict_violation(an, wmin, rmin, src, tol, source)
     elif viol:
-        an.holds = False
-        an.reason = "hermitian_part_negative"
-        an.evidence.update(an.witness(wmin, rmin, src))
-        an.evidence.update({"source": source, "threshold": -tol})
+        _pr_violation(an, wmin, rmin, src, tol, source)
     else:
         an.holds = None
         an.reason = "no_violation_found"
@@ -210,12 +297,19 @@ def sweep_test(sys: Any, *, strict: bool = True, points_per_decade: int = 40, **
     return _result(an, t0)
 
 
+def _working_evaluator(data: Any) -> tuple[Any, Any, FrequencyEvaluator]:
+    """The scaled working realization of ``data``, its scaling and a frequency evaluator for it."""
+    work = working_realization(data)
+    sd, sc = scale_realization(work.system, balance=work.kind == "given")
+    return sd, sc, FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D, blocks=work.blocks if work.kind == "modal" else None)
+
+
 def hermitian_part(sys: Any, w: Any) -> np.ndarray:
     """``G(j w) + G(j w)^H`` at the frequencies ``w``.
 
     Returns an array of shape ``(len(w), m, m)``, or ``(m, m)`` for a scalar
-    ``w``. The evaluation uses the balanced realization and the complex
-    Schur form of ``A``.
+    ``w``. The evaluation uses the working realization
+    (:mod:`lmispr.certify.working`), scaled by powers of two.
 
     Examples
     --------
@@ -226,8 +320,7 @@ def hermitian_part(sys: Any, w: Any) -> np.ndarray:
     data = as_statespace_data(sys, "sys", square=True)
     scalar = np.ndim(w) == 0
     wv = as_real_vector(w, "w")
-    sd, sc = scale_realization(data)
-    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
+    sd, sc, ev = _working_evaluator(data)
     H = ev.hermitian(sc.omega_to_scaled(wv)) / sc.g ** 2
     _check_no_axis_pole(H, wv)
     return H[0] if scalar else H
@@ -298,8 +391,7 @@ def frequency_sweep(sys: Any, w: Any = None, *, points_per_decade: int = 40, ref
     data = as_statespace_data(sys, "sys", square=True)
     if w is None:
         points_per_decade = int(as_real_number(points_per_decade, "points_per_decade", positive=True, integer=True))
-    sd, sc = scale_realization(data)
-    ev = FrequencyEvaluator(sd.A, sd.B, sd.C, sd.D)
+    sd, sc, ev = _working_evaluator(data)
     if w is None:
         ws = sweep_grid(sd.A, points_per_decade)
     else:
