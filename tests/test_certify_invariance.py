@@ -185,3 +185,22 @@ def test_collocated_undamped_structure_is_pr_without_the_lmi():
     assert_certificate_holds(c, False)
     assert c.solver["name"] == "invariant" and "lossless part of order 40" in c.evidence["riccati"]
     assert certify_spr(sys).reason == "not_hurwitz"
+
+
+@pytest.mark.parametrize("zeta", [1e-3, 0.05, 0.1, 0.5])
+def test_a_zero_at_dc_of_a_small_system_is_refuted(zeta):
+    """s / (s^2 + 2 zeta s + 1): the reduced A_r is ~1e-17 itself, so 'near the axis' must be relative to ||A||.
+
+    (Found at the merge with the passivity indices: the exact test called zeta = 0.05 SPR and certify_spr
+    left it INCONCLUSIVE.)"""
+    import control
+
+    from lmispr.certify.exact import spr_test
+
+    g = control.tf([1, 0], [1, 2 * zeta, 1])
+    assert spr_test(g).holds is False
+    c = certify_spr(g)
+    assert c.verdict is Verdict.REFUTED and c.reason == "zero_not_in_open_lhp" and c.verify()
+    assert c.evidence["omega"] == 0.0
+    p = certify_pr(g)
+    assert p.verdict is Verdict.CERTIFIED and p.verify()

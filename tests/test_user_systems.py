@@ -168,7 +168,7 @@ def test_assert_spr_returns_an_independently_valid_certificate():
 def test_assertions_say_verdict_reason_and_evidence():
     with pytest.raises(AssertionError, match=r"SPR verdict 'refuted', reason 'high_frequency_condition'.*omega=16\.0"):
         assert_spr(control.tf([1, 3], [1, 2, 5]))
-    with pytest.raises(AssertionError, match=r"reason 'hermitian_part_not_positive_definite'.*omega="):
+    with pytest.raises(AssertionError, match=r"reason 'zero_not_in_open_lhp'.*omega="):
         assert_spr(control.tf([1, 0], [1, 0.2, 1]))           # PR but not SPR
     assert assert_pr(control.tf([1, 0], [1, 0.2, 1])).is_pr
     with pytest.raises(AssertionError, match="PR verdict 'refuted'"):

@@ -561,7 +561,7 @@ def certify_spr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any =
     ('refuted', True, True)
     >>> c = certify_spr(control.tf([1, 0], [1, 0.2, 1]))      # a zero on the imaginary axis
     >>> c.verdict.value, c.reason, c.evidence["omega"]
-    ('refuted', 'hermitian_part_not_positive_definite', 0.0)
+    ('refuted', 'zero_not_in_open_lhp', 0.0)
     >>> certify_spr(control.tf([1], [1, -2])).reason
     'not_hurwitz'
 

@@ -214,7 +214,7 @@ def spr_test(sys: Any, **tolerances: float) -> AxisTest:
     True
     >>> r = spr_test(([[0.0, 1.0], [-1.0, -0.2]], [[0.0], [1.0]], [[0.0, 1.0]]))
     >>> r.holds, r.reason, round(r.evidence["omega"], 6)
-    (False, 'hermitian_part_not_positive_definite', 0.0)
+    (False, 'zero_not_in_open_lhp', 0.0)
     """
     t0 = time.perf_counter()
     return _result(_spr_analysis(sys, tolerances, want_schur=False), t0)

@@ -270,6 +270,11 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
             return None, f"{msg}; Hurwitz part: {m1}", ref
         P[np.ix_(hw, hw)] = P1
         msg += f"; Hurwitz part: {m1}"
+    k = feedthrough_split(W.D, tol=tols["feedthrough_tol"], scale=max(float(np.linalg.norm(W.D, 2)), 1.0)).null_dim
+    if k:
+        # the blocks meet (P B - C') W2 = 0 each to their own rounding; polish the assembled P as one
+        # (a correction at that level is far inside the non-strict slack pr_rtol of the check)
+        P = symmetric_correction(P, W.B, W.C, feedthrough_split(W.D, k).W2)
     return P, msg, None
 
 

@@ -255,11 +255,21 @@ def _eigenvalue_bounds(A: np.ndarray, T: np.ndarray, Ti: np.ndarray, Aw: np.ndar
     return out, norm_bound(R) + norm_bound(Rmag)
 
 
-def _parallel(T: np.ndarray, b1: tuple[int, int], b2: tuple[int, int], tol: float = 1e-3) -> bool:
-    """Whether the eigenvector spans of two blocks are nearly parallel (smallest principal angle below ``tol``)."""
-    Q1 = np.linalg.qr(T[:, b1[0]:b1[0] + b1[1]])[0]
-    Q2 = np.linalg.qr(T[:, b2[0]:b2[0] + b2[1]])[0]
-    cos = float(np.linalg.svd(Q1.T @ Q2, compute_uv=False)[0])
+def _parallel(T: np.ndarray, b1: tuple[int, int], b2: tuple[int, int], tol: float = 1e-3,
+              bases: dict[tuple[int, int], np.ndarray] | None = None) -> bool:
+    """Whether the eigenvector spans of two blocks are nearly parallel (smallest principal angle below ``tol``).
+
+    ``bases`` caches the orthonormal basis of each block's span (one QR per block, not per pair).
+    """
+    def basis(b: tuple[int, int]) -> np.ndarray:
+        if bases is not None and b in bases:
+            return bases[b]
+        Q = np.linalg.qr(T[:, b[0]:b[0] + b[1]])[0]
+        if bases is not None:
+            bases[b] = Q
+        return Q
+
+    cos = float(np.linalg.svd(basis(b1).T @ basis(b2), compute_uv=False)[0])
     return cos > np.sqrt(max(1.0 - tol * tol, 0.0))
 
 
@@ -293,9 +303,10 @@ def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]]
     close = gap <= lim
     if T is not None:
         near = np.triu((gap <= 0.05 * size) & ~close, 1)
+        bases: dict[tuple[int, int], np.ndarray] = {}
         for i, j in zip(*np.nonzero(near)):
             bi, bj = int(owner[i]), int(owner[j])
-            if bi != bj and _parallel(T, blocks[bi], blocks[bj]):
+            if bi != bj and _parallel(T, blocks[bi], blocks[bj], bases=bases):
                 close[i, j] = True
     for i, j in zip(*np.nonzero(np.triu(close, 1))):
         a, b = find(int(owner[i])), find(int(owner[j]))
