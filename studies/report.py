@@ -140,7 +140,7 @@ def ranking_markdown(ranking: pd.DataFrame, outcomes: Iterable[JobOutcome], head
     ...                result={"J2": 1.5, "order": 10, "verdict": "refuted", "seconds": 0.01})
     >>> from studies.ranking import rank
     >>> print(ranking_markdown(rank([o]), [o]).splitlines()[2])
-    | plant | method | family | order | J2 | J2_over_H2 | verdict | seconds | stable_tip_mass_min | stable_tip_mass_max | J2_tip_mass_1.5 |
+    | plant | method | family | order | J2 | J2_over_H2 | Hinf | Hinf_over_opt | verdict | seconds | stable_tip_mass_min | stable_tip_mass_max | J2_tip_mass_1.5 | J2_tip_mass_worst |
     """
     outcomes = list(outcomes)
     shown = _ranking_cells(ranking, outcomes)
