@@ -218,13 +218,10 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
     _check_feedthrough(t, D, split, strict, rtol, pr_rtol, static=(n == 0))
     if n == 0:
         return t.result()
-    Pm = np.asarray(P, dtype=float) if P is not None else None
-    if Pm is None or Pm.shape != (n, n) or not np.all(np.isfinite(Pm)):
-        return KYPCheck(False, t.margins, (f"P must be a finite {n} x {n} matrix",))
-    if np.linalg.norm(Pm - Pm.T) > 1e-10 * max(float(np.linalg.norm(Pm)), 1e-300):
-        t.fails.append("P is not symmetric")
-    Ps = symmetrize(Pm)
-    nP = _check_P_definite(t, Ps, rtol)
+    checked = _checked_P(t, P, n, rtol)
+    if isinstance(checked, KYPCheck):
+        return checked
+    Ps, nP = checked
     blocks = _KYPBlocks.build(A, B, C, D, Ps, split)
     t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
     if k:
@@ -289,6 +286,17 @@ def _check_feedthrough(t: _Tally, D: np.ndarray, split: Any, strict: bool, rtol:
     elif m and lamR[0] < -pr_rtol * max(nR, 1.0):
         t.fails.append(f"D + D' is not positive semidefinite (lambda_min = {lamR[0]:.3g})")
     t.margins["feedthrough_min_eig_rel"] = float(lamR[0] / max(nR, 1e-300)) if m else 0.0
+
+
+def _checked_P(t: _Tally, P: Any, n: int, rtol: float) -> KYPCheck | tuple[np.ndarray, float]:
+    """``P`` finite, ``n x n`` and symmetric, then :func:`_check_P_definite`: ``(P_sym, ||P||)``, or a failed check."""
+    Pm = np.asarray(P, dtype=float) if P is not None else None
+    if Pm is None or Pm.shape != (n, n) or not np.all(np.isfinite(Pm)):
+        return KYPCheck(False, t.margins, (f"P must be a finite {n} x {n} matrix",))
+    if np.linalg.norm(Pm - Pm.T) > 1e-10 * max(float(np.linalg.norm(Pm)), 1e-300):
+        t.fails.append("P is not symmetric")
+    Ps = symmetrize(Pm)
+    return Ps, _check_P_definite(t, Ps, rtol)
 
 
 def _check_P_definite(t: _Tally, Ps: np.ndarray, rtol: float) -> float:

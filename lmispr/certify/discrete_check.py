@@ -36,7 +36,7 @@ import numpy as np
 
 from ..systems import StateSpaceData, symmetrize
 from .analysis import _EPS, _RHO_FLOOR
-from .check import (KYPCheck, _check_P_definite, _exact_matmul, _exact_positive_definite, _fractions,
+from .check import (KYPCheck, _checked_P, _exact_matmul, _exact_positive_definite, _fractions,
                     _jacobi_min_eig, _norm_bound, _Tally)
 from .realization import hidden_mode_test
 
@@ -151,13 +151,10 @@ def check_discrete_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, st
         if not strict and lam < -pr_rtol * max(nR, 1.0):
             t.fails.append(f"D + D' is not positive semidefinite (lambda_min = {lam:.3g})")
         return t.result()
-    Pm = np.asarray(P, dtype=float) if P is not None else None
-    if Pm is None or Pm.shape != (n, n) or not np.all(np.isfinite(Pm)):
-        return KYPCheck(False, t.margins, (f"P must be a finite {n} x {n} matrix",))
-    if np.linalg.norm(Pm - Pm.T) > 1e-10 * max(float(np.linalg.norm(Pm)), 1e-300):
-        t.fails.append("P is not symmetric")
-    Ps = symmetrize(Pm)
-    nP = _check_P_definite(t, Ps, rtol)
+    checked = _checked_P(t, P, n, rtol)
+    if isinstance(checked, KYPCheck):
+        return checked
+    Ps, nP = checked
     M = discrete_kyp_matrix(Ps, A, B, C, D)
     Mag = _magnitudes(A, B, C, D, Ps)
     t.margins["stein_min_eig_rel"] = float(np.linalg.eigvalsh(-M[:n, :n])[0]) / max(nP, 1e-300)
