@@ -222,6 +222,7 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
     if isinstance(checked, KYPCheck):
         return checked
     Ps, nP = checked
+    Pm = np.asarray(P, dtype=float)
     blocks = _KYPBlocks.build(A, B, C, D, Ps, split)
     t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
     if k:
