@@ -60,11 +60,11 @@ SAMPLED_T_FINAL = 5.0
 #: The columns of ``sampled.csv``.
 SAMPLED_COLUMNS = ("plant", "method", "verdict", "J2", "dt_max_stable", "dt_max_5pct", "stable_beyond_grid",
                    "J2_sd_1kHz", "J2_sd_500Hz", "J2_sd_200Hz", "spr_1kHz", "tf_dt_max_stable", "tf_dt_max_5pct",
-                   "tf_spr_1kHz", "tf_feedthrough_1kHz", "seconds")
+                   "tf_spr_1kHz", "tf_feedthrough_1kHz", "seconds", "error")
 
 #: The columns of ``indices.csv``.
 INDEX_COLUMNS = ("plant", "method", "nu_plant", "rho_plant", "nu_controller", "rho_controller",
-                 "nu_p_plus_rho_c", "nu_c_plus_rho_p", "theorem", "verified", "seconds")
+                 "nu_p_plus_rho_c", "nu_c_plus_rho_p", "theorem", "verified", "seconds", "error")
 
 
 def _controller(rec: Mapping[str, Any]) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], Any]:
@@ -227,8 +227,8 @@ def run_digital(designs: Sequence[tuple[str, str, Mapping[str, Any]]], plants: M
         if err:
             log.warning("digital step: %s / %s failed: %s", p, m, err)
         base = {"plant": p, "method": m, "verdict": rec.get("verdict"), "J2": rec.get("J2")}
-        srows.append({**base, **srow})
-        irows.append({"plant": p, "method": m, **irow})
+        srows.append({**base, **srow, "error": err})
+        irows.append({"plant": p, "method": m, **irow, "error": err})
     sampled = pd.DataFrame(srows).reindex(columns=list(SAMPLED_COLUMNS))
     indices = pd.DataFrame(irows).reindex(columns=list(INDEX_COLUMNS))
     sampled.to_csv(out / "sampled.csv", index=False)
@@ -370,6 +370,16 @@ def two_link_damping_table(Kp: Any, zetas: Sequence[float] = (0.0, 0.001, 0.005,
     return pd.DataFrame(rows)
 
 
+def _failures(sampled: pd.DataFrame) -> list[str]:
+    """Report lines naming every design whose digital analysis failed (its row has an ``error``)."""
+    bad = sampled[sampled["error"].fillna("").astype(str) != ""]
+    if not len(bad):
+        return []
+    items = "; ".join(f"{r.plant} / {r.method}: {r.error}" for r in bad.itertuples())
+    return [f"**The digital analysis failed for {len(bad)} of {len(sampled)} designs** (their rows are empty): "
+            f"{items}.", ""]
+
+
 def _report_section(frames: Mapping[str, pd.DataFrame], seconds: float) -> str:
     """The markdown of ``report.md``'s "Digital implementation and passivity indices" section."""
     from .report import markdown_table
@@ -379,6 +389,7 @@ def _report_section(frames: Mapping[str, pd.DataFrame], seconds: float) -> str:
              "SPR-preserving discretisation (backward Euler), `tf_*` with Tustin plus feedthrough; `spr_1kHz` is the "
              "discrete-time `certify_spr` verdict of the 1 kHz controller (re-checked by `verify()`). The indices "
              "are certified lower bounds; `theorem` is Khalil's Thm. 6.3 with them.", "",
+             *_failures(frames["sampled"]),
              "### Sampled data (`sampled.csv`)", "", markdown_table(frames["sampled"]), "",
              "### Passivity indices (`indices.csv`)", "", markdown_table(frames["indices"]), ""]
     return "\n".join(lines)

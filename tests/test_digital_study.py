@@ -98,3 +98,19 @@ def test_sampled_tracking_table(tmp_path):
     assert (tmp_path / "nonlinear_sampled.csv").is_file()
     assert df["rate_Hz"].tolist() == [1000, 200] and set(df["discrete_verdict"]) == {"certified"}
     assert df.loc[0, "status"] == "completed" and df.loc[0, "max_tip_error"] < 0.05
+
+
+def test_a_failing_design_gets_an_error_row_and_the_report_names_it(tmp_path):
+    """A design whose analysis raises is not silently empty: its rows carry the error, the report lists it."""
+    from studies.digital import _report_section
+
+    bad = dict(REC_B1, order=2)                     # 1 x 1 matrices recorded as order 2: reshape fails
+    plants = {"beam1": lmispr.plants.pinned_beam(example=1)}
+    fr = run_digital([("beam1", "fo", REC_B1), ("beam1", "broken", bad)], plants, tmp_path, quick=True)
+    s = fr["sampled"].set_index("method")
+    assert s.loc["fo", "error"] in ("", None) or pd.isna(s.loc["fo", "error"])
+    assert "ValueError" in s.loc["broken", "error"] and pd.isna(s.loc["broken", "dt_max_stable"])
+    assert "ValueError" in fr["indices"].set_index("method").loc["broken", "error"]
+    text = _report_section(fr, 1.0)
+    assert "failed for 1 of 2 designs" in text and "beam1 / broken: ValueError" in text
+    assert pd.read_csv(tmp_path / "sampled.csv")["error"].notna().sum() == 1
