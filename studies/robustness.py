@@ -8,13 +8,13 @@ stable interval from :func:`stability_interval` (grid scan and bisection).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from lmispr.bracket import geometric_boundary
 from lmispr.plants.family import DEFAULT_TIP_MASS_FACTORS
 
 from .registry import PlantSpec
@@ -113,26 +113,8 @@ def stability_interval(is_stable: Callable[[float], bool], grid: Sequence[float]
     if not is_stable(f0):
         return float("nan"), float("nan"), False, False
     g = np.asarray(sorted(set(float(x) for x in grid)))
-    tol = math.log1p(rtol)
-
-    def side(points: Iterable[float]) -> tuple[float, bool]:
-        last = float(f0)
-        for x in points:
-            if is_stable(x):
-                last = float(x)
-                continue
-            a, b = last, float(x)  # a stable, b unstable
-            while abs(math.log(b / a)) > tol:
-                mid = math.sqrt(a * b)
-                if is_stable(mid):
-                    a = mid
-                else:
-                    b = mid
-            return a, False
-        return last, True
-
-    lo, lo_end = side(g[g < f0][::-1])
-    hi, hi_end = side(g[g > f0])
+    lo, lo_end = geometric_boundary(is_stable, g[g < f0][::-1], start=f0, rtol=rtol)
+    hi, hi_end = geometric_boundary(is_stable, g[g > f0], start=f0, rtol=rtol)
     return lo, hi, lo_end, hi_end
 
 

@@ -65,6 +65,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import scipy.linalg as sla
 
+from ..bracket import geometric_boundary
 from ..discretize import SPR_METHOD, discretize
 from ..h2 import h2_norm
 from ..plant import GeneralizedPlant, as_kp
@@ -278,22 +279,7 @@ class SamplePeriodLimits:
 
 def _first_failure(ok: Callable[[float], bool], grid: np.ndarray, rtol: float) -> tuple[float, bool]:
     """The last ``dt`` verified ``ok`` below the first grid point that fails, refined by bisection."""
-    last = None
-    for x in grid:
-        if ok(x):
-            last = float(x)
-            continue
-        if last is None:
-            return float("nan"), False
-        a, b = last, float(x)
-        while b / a > 1.0 + rtol:
-            mid = math.sqrt(a * b)
-            if ok(mid):
-                a = mid
-            else:
-                b = mid
-        return a, False
-    return float(grid[-1]), True
+    return geometric_boundary(ok, grid, rtol=rtol)
 
 
 def sample_period_limits(plant: GeneralizedPlant, controller: Any, Kp: Any = None, *, method: str = "spr",
