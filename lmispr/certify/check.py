@@ -221,8 +221,7 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
     checked = _checked_P(t, P, n, rtol)
     if isinstance(checked, KYPCheck):
         return checked
-    Ps, nP = checked
-    Pm = np.asarray(P, dtype=float)
+    Ps, nP, Pm = checked
     blocks = _KYPBlocks.build(A, B, C, D, Ps, split)
     t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
     if k:
@@ -289,15 +288,19 @@ def _check_feedthrough(t: _Tally, D: np.ndarray, split: Any, strict: bool, rtol:
     t.margins["feedthrough_min_eig_rel"] = float(lamR[0] / max(nR, 1e-300)) if m else 0.0
 
 
-def _checked_P(t: _Tally, P: Any, n: int, rtol: float) -> KYPCheck | tuple[np.ndarray, float]:
-    """``P`` finite, ``n x n`` and symmetric, then :func:`_check_P_definite`: ``(P_sym, ||P||)``, or a failed check."""
+def _checked_P(t: _Tally, P: Any, n: int, rtol: float) -> KYPCheck | tuple[np.ndarray, float, np.ndarray]:
+    """``P`` finite, ``n x n`` and symmetric, then :func:`_check_P_definite`.
+
+    Returns ``(P_sym, ||P||, P_as_given)`` (the unsymmetrised array is what the exact rational checks
+    test), or a failed :class:`KYPCheck`.
+    """
     Pm = np.asarray(P, dtype=float) if P is not None else None
     if Pm is None or Pm.shape != (n, n) or not np.all(np.isfinite(Pm)):
         return KYPCheck(False, t.margins, (f"P must be a finite {n} x {n} matrix",))
     if np.linalg.norm(Pm - Pm.T) > 1e-10 * max(float(np.linalg.norm(Pm)), 1e-300):
         t.fails.append("P is not symmetric")
     Ps = symmetrize(Pm)
-    return Ps, _check_P_definite(t, Ps, rtol)
+    return Ps, _check_P_definite(t, Ps, rtol), Pm
 
 
 def _check_P_definite(t: _Tally, Ps: np.ndarray, rtol: float) -> float:

@@ -154,8 +154,7 @@ def check_discrete_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, st
     checked = _checked_P(t, P, n, rtol)
     if isinstance(checked, KYPCheck):
         return checked
-    Ps, nP = checked
-    Pm = np.asarray(P, dtype=float)
+    Ps, nP, Pm = checked
     M = discrete_kyp_matrix(Ps, A, B, C, D)
     Mag = _magnitudes(A, B, C, D, Ps)
     t.margins["stein_min_eig_rel"] = float(np.linalg.eigvalsh(-M[:n, :n])[0]) / max(nP, 1e-300)
