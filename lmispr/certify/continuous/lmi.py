@@ -15,6 +15,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ...systems import symmetrize
+from ...memory import address_space_headroom as _address_space_headroom  # noqa: F401 - moved to lmispr.memory
+from ...memory import memory_budget, physical_memory  # noqa: F401 - moved to lmispr.memory, re-exported here
 from ..numerics.reduction import feedthrough_split
 
 __all__ = [
@@ -203,66 +205,6 @@ _IP_SECONDS_PER_N6 = 1e-9
 
 #: Multiplies every estimate before it is compared with the budget.
 MEMORY_SAFETY = 1.5
-
-
-def physical_memory() -> int | None:
-    """The physical memory in bytes (``os.sysconf``), or None where it is not available.
-
-    Examples
-    --------
-    >>> m = physical_memory()
-    >>> m is None or m > 2 ** 20
-    True
-    """
-    import os
-
-    try:
-        pages, size = os.sysconf("SC_PHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
-    except (AttributeError, ValueError, OSError):
-        return None
-    return int(pages) * int(size) if pages > 0 and size > 0 else None
-
-
-def _address_space_headroom() -> float:
-    """What an address-space limit (``RLIMIT_AS``) leaves to this process, in bytes (inf without a limit)."""
-    try:
-        import resource
-
-        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
-    except (ImportError, OSError, ValueError, AttributeError):
-        return float("inf")
-    if soft == resource.RLIM_INFINITY or soft < 0:
-        return float("inf")
-    used = 0.0
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmSize:"):
-                    used = float(line.split()[1]) * 1024.0
-                    break
-    except OSError:
-        pass
-    return max(float(soft) - used, 0.0)
-
-
-def memory_budget(fraction: float = LMI_MEMORY_FRACTION) -> float:
-    """The memory the LMI may use: ``fraction`` of the physical memory, and at most half of the address space left.
-
-    The second limit matters under ``ulimit -v`` / ``RLIMIT_AS``, where an
-    allocation that does not fit aborts the solver's process (Clarabel is
-    written in Rust and aborts on a failed allocation instead of raising).
-    Without a known physical memory, 4 GiB.
-
-    Examples
-    --------
-    >>> memory_budget(0.0)
-    0.0
-    >>> bool(memory_budget() > 0)
-    True
-    """
-    phys = physical_memory()
-    base = float(fraction) * (float(phys) if phys is not None else 4.0 * 2 ** 30)
-    return float(min(base, 0.5 * _address_space_headroom()))
 
 
 #: Peak memory of the exact, invariant-subspace and sweep routes per ``n^2`` (dense ``n x n`` and ``2n x 2n``

@@ -7,11 +7,15 @@ factorization:
 
 1. Jacobi scaling ``H = S A S``, ``S = diag(A)^-1/2`` (unit diagonal;
    definiteness is invariant under congruence).
-2. ``scipy.sparse.linalg.splu(X, permc_spec="MMD_AT_PLUS_A",
-   diag_pivot_thresh=0, options={"SymmetricMode": True})`` with ``X = H -
-   tau I``. The row and column permutations must be equal (checked;
-   otherwise the test is undecided), so ``Pr X Pr' = L U`` with unit lower
-   triangular ``L``.
+2. A symmetric fill-reducing ordering ``p`` (nested dissection, see
+   :mod:`lmispr.sparse_factor`) and the exact fill of its factor are
+   computed first; when the memory estimate exceeds the budget the test is
+   undecided (``holds=None``, the reason names the estimate and the budget)
+   and nothing is allocated. Then ``scipy.sparse.linalg.splu(X[p][:, p],
+   permc_spec="NATURAL", diag_pivot_thresh=0, options={"SymmetricMode":
+   True})`` with ``X = H - tau I``. The row and column permutations must be
+   equal (checked; otherwise the test is undecided), so ``Pr X Pr' = L U``
+   with unit lower triangular ``L``.
 3. Let ``d = diag(U)`` and ``A~ = L diag(d) L'`` (the exact product of the
    computed factors). When every ``d_i > 0``, ``A~ > 0`` exactly (a
    congruence of a positive diagonal). The computed factors satisfy ``LU
@@ -40,21 +44,34 @@ is undecided, never wrongly certified.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu, spsolve_triangular
 
-__all__ = ["DefinitenessTest", "check_definite", "check_semidefinite", "ORDERINGS"]
+from ...sparse_factor import FactorMemoryError, FactorPlan, plan_factor
+
+__all__ = ["DefinitenessTest", "check_definite", "check_semidefinite", "ORDERINGS", "LEGACY_ORDERINGS",
+           "DEFINITE_BYTES_PER_FILL"]
 
 _U = np.finfo(float).eps / 2
-#: The symmetric orderings accepted (SuperLU's ``permc_spec``): the first is used by the certifier,
-#: the second by ``verify()`` (an independent factorization). COLAMD, not MMD_ATA, for ``verify()``: on the
-#: 2-D fill of ``fe_plate(50)`` it took 18 s against 32.7 s (MMD_AT_PLUS_A 9.1 s); any ordering is sound,
-#: because the factorization is accepted only when its row and column permutations agree (a congruence).
-ORDERINGS = ("MMD_AT_PLUS_A", "COLAMD")
+#: The symmetric orderings: the first is used by the certifier, the second by ``verify()`` (an independent
+#: factorization). ``"nd"`` is METIS nested dissection (``pymetis``, extra ``[mesh]``; without it the
+#: level-set dissection from vertex 0), ``"levelset"`` the own level-set dissection from a seeded vertex
+#: (:func:`lmispr.sparse_factor.fill_ordering`). Both fills are counted exactly before the factorization.
+#: On ``fe_plate(40)``'s K: nnz(L) 0.42 M (nd) and 0.65 M (levelset) against 1.43 M (MMD_AT_PLUS_A).
+#: SuperLU's own orderings (``LEGACY_ORDERINGS``) are still accepted; their fill is not known in advance,
+#: so their estimate is the ``"nd"`` fill times ``LEGACY_FILL_MARGIN`` (a heuristic, not a bound). Any ordering
+#: is sound: the factorization is accepted only when its row and column permutations agree (a congruence).
+ORDERINGS = ("nd", "levelset")
+LEGACY_ORDERINGS = ("MMD_AT_PLUS_A", "MMD_ATA", "COLAMD", "NATURAL")
+LEGACY_FILL_MARGIN = 4.0
+
+#: Peak bytes per entry of ``L`` of one definiteness test (the factorization, the copies of ``L`` and ``U`` and
+#: the nonnegative products of the rounding bound), measured in a subprocess (``benchmarks/fe_memory.py``).
+DEFINITE_BYTES_PER_FILL = 280.0
 
 
 @dataclass(frozen=True)
@@ -133,12 +150,31 @@ def _norm2_bound(L_abs: sp.spmatrix, Y_abs: sp.spmatrix) -> float:
     return float(np.sqrt(max(ninf, 0.0) * max(n1, 0.0))) * (1.0 + 4 * (k + 2) * _U)
 
 
+def _plan(H: sp.csc_matrix, ordering: str, name: str, budget: float | None
+          ) -> tuple[FactorPlan | None, sp.csc_matrix, str, str]:
+    """``(plan, X, permc_spec, refusal)``: the ordering and the estimate, and the matrix SuperLU gets."""
+    legacy = ordering in LEGACY_ORDERINGS
+    if not legacy and ordering not in ORDERINGS:
+        raise ValueError(f"ordering must be one of {ORDERINGS + LEGACY_ORDERINGS}, found {ordering!r}")
+    plan = plan_factor(H, name, ordering="nd" if legacy else ordering, budget=budget)
+    est = DEFINITE_BYTES_PER_FILL * plan.nnz_l * (LEGACY_FILL_MARGIN if legacy else 1.0) + 48.0 * plan.nnz_a
+    plan = replace(plan, bytes=float(est))
+    if not plan.fits:
+        return plan, H, "", f"not attempted: {FactorMemoryError(name, plan.bytes, plan.budget, plan.describe())}"
+    if legacy:
+        return plan, H, ordering, ""
+    p = plan.perm
+    return plan, H[p][:, p].tocsc(), "NATURAL", ""
+
+
 def _factor(H: sp.csc_matrix, tau: float, ordering: str) -> tuple[Any, str]:
     X = (H - tau * sp.identity(H.shape[0], format="csc")).tocsc() if tau != 0.0 else H
     try:
         lu = splu(X, permc_spec=ordering, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     except RuntimeError as exc:                                     # exactly singular pivot
         return None, f"factorization failed ({exc})"
+    except MemoryError as exc:                                      # missed by the estimate: undecided, no abort
+        return None, f"factorization ran out of memory ({exc})"
     if not np.array_equal(lu.perm_r, lu.perm_c):
         return None, "the factorization pivoted off the diagonal (row and column permutations differ)"
     return lu, ""
@@ -173,7 +209,8 @@ def _scaling(A: sp.csc_matrix) -> tuple[np.ndarray, sp.csc_matrix, float]:
     return s, H, 4 * _U * nrm
 
 
-def _witness(A: sp.csc_matrix, s: np.ndarray, lu: Any, name: str) -> tuple[np.ndarray | None, float, float]:
+def _witness(A: sp.csc_matrix, s: np.ndarray, lu: Any, name: str, plan: FactorPlan | None, spec: str
+             ) -> tuple[np.ndarray | None, float, float]:
     """``(z, z'Az, bound)`` from the most negative pivot (``z`` in the original coordinates)."""
     d = lu.U.diagonal()
     i = int(np.argmin(d))
@@ -184,7 +221,11 @@ def _witness(A: sp.csc_matrix, s: np.ndarray, lu: Any, name: str) -> tuple[np.nd
         x = spsolve_triangular(lu.L.T.tocsr(), e, lower=False, unit_diagonal=True)
     except Exception:  # noqa: BLE001 - a singular or ill-formed factor gives no witness
         return None, float("nan"), float("nan")
-    xp = x[lu.perm_c]          # Pc x (Pr X Pc = L U, Pr = Pc'): back to the scaled original coordinates
+    xp = x[lu.perm_c]          # Pc x (Pr X Pc = L U, Pr = Pc'): back to the scaled coordinates of X
+    if spec == "NATURAL" and plan is not None:       # X = H[p][:, p]: back to the coordinates of H
+        xo = np.empty_like(xp)
+        xo[plan.perm] = xp
+        xp = xo
     z = s * xp                 # undo the Jacobi scaling: z' A z = xp' H xp
     return z, *quadratic_form(A, z)
 
@@ -206,13 +247,18 @@ def quadratic_form(A: Any, z: np.ndarray) -> tuple[float, float]:
     return float(z @ (A @ z)), float(gam * (za @ (abs(A) @ za)))
 
 
-def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_delta: float = 0.0) -> DefinitenessTest:
+def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_delta: float = 0.0,
+                   memory_budget: float | None = None) -> DefinitenessTest:
     """Decide ``A > 0`` for a symmetric (sparse or dense) matrix, with a rounding bound.
 
     See the module docstring. Never forms a dense matrix. ``extra_delta``
     is added to the rounding bound (in the scaled coordinates): a known
     bound on ``||S (A - A_exact) S||_2`` when ``A`` is a rounded version of
-    the matrix to be tested (e.g. ``fl(K + B Kp B')``). An undecided result
+    the matrix to be tested (e.g. ``fl(K + B Kp B')``). ``memory_budget``
+    (bytes; default :func:`lmispr.memory.memory_budget`, a quarter of the
+    physical memory) bounds the estimated memory of the factorization: over
+    it, the test is undecided with the estimate in the reason, before any
+    allocation. An undecided result
     can be decided for the stored data by
     :func:`lmispr.certify.structure.extended.check_definite_extended`.
 
@@ -239,14 +285,15 @@ def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_del
                                 witness_bound=0.0, seconds=time.perf_counter() - t0,
                                 reason=f"diagonal entry {name}[{i}, {i}] = {dg[i]:.6g} <= 0")
     s, H, dsc = _scaling(A)
-    lu, why = _factor(H, 0.0, ordering)
+    plan, X, spec, why = _plan(H, ordering, name, memory_budget)
+    lu, why = (None, why) if why else _factor(X, 0.0, spec)
     if lu is None:
         return DefinitenessTest(name, "positive_definite", None, ordering=ordering,
                                 seconds=time.perf_counter() - t0, reason=why)
     delta0, p0, nnz = _delta(lu)
     delta0 += dsc + float(extra_delta)
     if not p0 > 0:
-        z, v, b = _witness(A, s, lu, name)
+        z, v, b = _witness(A, s, lu, name, plan, spec)
         if z is not None and v < -b:
             return DefinitenessTest(name, "positive_definite", False, delta=delta0, min_pivot=p0, witness=z,
                                     witness_value=v, witness_bound=b, ordering=ordering, factor_nnz=nnz,
@@ -261,7 +308,7 @@ def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_del
         return DefinitenessTest(name, "positive_definite", None, delta=delta0, min_pivot=p0, ordering=ordering,
                                 factor_nnz=nnz, seconds=time.perf_counter() - t0,
                                 reason=f"rounding bound {delta0:.3g} too large for a shifted test")
-    lu1, why = _factor(H, tau, ordering)
+    lu1, why = _factor(X, tau, spec)
     if lu1 is None:
         return DefinitenessTest(name, "positive_definite", None, delta=delta0, shift=tau, ordering=ordering,
                                 factor_nnz=nnz, seconds=time.perf_counter() - t0, reason=why)
@@ -277,12 +324,14 @@ def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_del
                                    f"smallest eigenvalue is below the resolution {tau:.3g} of double precision")
 
 
-def check_semidefinite(A: Any, name: str, slack: float, *, ordering: str = ORDERINGS[0]) -> DefinitenessTest:
+def check_semidefinite(A: Any, name: str, slack: float, *, ordering: str = ORDERINGS[0],
+                       memory_budget: float | None = None) -> DefinitenessTest:
     """Prove ``S A S >= -(slack + delta) I`` (``S = diag(A)^-1/2``), or refute ``A >= 0`` with a witness.
 
     ``holds`` is True when the factorization of ``H + slack I`` has positive
     pivots and ``delta <= slack`` (so the proved bound is at most ``2
-    slack``); the zero matrix is semidefinite.
+    slack``); the zero matrix is semidefinite. ``memory_budget`` as in
+    :func:`check_definite`.
 
     Examples
     --------
@@ -317,7 +366,8 @@ def check_semidefinite(A: Any, name: str, slack: float, *, ordering: str = ORDER
         keep = np.flatnonzero(~zero)
         A = A[keep][:, keep].tocsc()
     s, H, dsc = _scaling(A)
-    lu, why = _factor(H, -float(slack), ordering)
+    plan, X, spec, why = _plan(H, ordering, name, memory_budget)
+    lu, why = (None, why) if why else _factor(X, -float(slack), spec)
     if lu is None:
         return DefinitenessTest(name, "semidefinite", None, shift=-slack, ordering=ordering,
                                 seconds=time.perf_counter() - t0, reason=why)
@@ -328,7 +378,7 @@ def check_semidefinite(A: Any, name: str, slack: float, *, ordering: str = ORDER
                                 min_pivot=p, ordering=ordering, factor_nnz=nnz, seconds=time.perf_counter() - t0,
                                 reason=f"scaled lambda_min >= -{slack + delta:.3g}")
     if not p > 0:
-        z, v, b = _witness(A, s, lu, name)
+        z, v, b = _witness(A, s, lu, name, plan, spec)
         if z is not None and v < -b:
             if zero.any():
                 zz = np.zeros(n)
