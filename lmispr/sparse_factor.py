@@ -59,6 +59,7 @@ __all__ = [
     "plan_factor",
     "budgeted_splu",
     "shift_invert_operator",
+    "pencil_plan",
 ]
 
 #: ``"nd"``: METIS nested dissection when ``pymetis`` is installed, else the level-set dissection (seed 0)
@@ -180,8 +181,11 @@ def _metis_order(G: sp.csr_matrix) -> np.ndarray:
 
     opts = pymetis.Options()
     opts.seed = 0
-    perm, iperm = pymetis.nested_dissection(xadj=G.indptr.astype(np.int64), adjncy=G.indices.astype(np.int64),
-                                            options=opts)
+    adj = np.asarray(G.indptr, dtype=np.int64), np.asarray(G.indices, dtype=np.int64)
+    if hasattr(pymetis, "CSRAdjacency"):
+        perm, _ = pymetis.nested_dissection(pymetis.CSRAdjacency(*adj), options=opts)
+    else:                                                             # pymetis < 2025.2
+        perm, _ = pymetis.nested_dissection(xadj=adj[0], adjncy=adj[1], options=opts)
     # METIS_NodeND: row i of the permuted matrix is row perm[i] of A (checked by a test through the fill count)
     return np.asarray(perm, dtype=np.int64)
 
@@ -537,3 +541,27 @@ def shift_invert_operator(K: Any, M: Any, sigma: float, name: str = "K - sigma M
     # sigma <= 0 below a semidefinite K: X is definite and needs no pivoting (the exact counted fill)
     f = budgeted_splu(X, name, budget=budget, diag_pivot_thresh=0.0 if sigma <= 0.0 else 0.1)
     return LinearOperator(X.shape, matvec=lambda v: f.solve(np.asarray(v, dtype=float).ravel()), dtype=float)
+
+
+def pencil_plan(*mats: Any, name: str = "K - w^2 M + j w D", kind: str = "complex", ordering: str = "nd",
+                budget: float | None = None) -> FactorPlan:
+    """The plan of every matrix whose pattern is within the union of the patterns of ``mats`` (a pencil).
+
+    One ordering and fill count serves all the shifts ``K + s D + s^2 M``
+    (with the pivoting margin :data:`PIVOT_FILL_MARGIN`): pass it as
+    ``plan=`` to :func:`budgeted_splu`.
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> K = sp.diags([[-1.0] * 9, [2.0] * 10, [-1.0] * 9], [-1, 0, 1], format="csc")
+    >>> plan = pencil_plan(K, sp.identity(10))
+    >>> f = budgeted_splu((K - 0.5j * sp.identity(10)).tocsc(), "Z", plan=plan)
+    >>> bool(np.allclose((K - 0.5j * sp.identity(10)) @ f.solve(np.ones(10, dtype=complex)), 1.0))
+    True
+    """
+    pattern = sp.csc_matrix(abs(sp.csc_matrix(mats[0])))
+    for X in mats[1:]:
+        pattern = pattern + abs(sp.csc_matrix(X))
+    return plan_factor(pattern.tocsc(), name, ordering=ordering, budget=budget, kind=kind,
+                       fill_margin=PIVOT_FILL_MARGIN)

@@ -52,9 +52,9 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import scipy.integrate as sint
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from ..plants.second_order import SecondOrderModel
+from ..sparse_factor import budgeted_splu, pencil_plan
 from ..plants.structure_plant import StructureWeights, from_second_order
 
 __all__ = ["FullModelH2", "SecondOrderDesign", "closed_loop_response", "dense_reference_h2", "design_second_order",
@@ -139,7 +139,9 @@ def _solve(c: dict, w: float) -> np.ndarray:
         X[c["perm"]] = Xp
         return X
     Z = (c["K"] - (w * w) * c["M"] + (1j * w) * c["D"]).tocsc()
-    return splu(Z).solve(c["B"].astype(complex))
+    if "plan" not in c:         # k23a: one ordering and fill count for all w; FactorMemoryError over the budget
+        c["plan"] = pencil_plan(c["K"], c["M"], c["D"])
+    return budgeted_splu(Z, "K - w^2 M + j w D", plan=c["plan"]).solve(c["B"].astype(complex))
 
 
 def closed_loop_response(model: SecondOrderModel, controller: Any, w: float, *, Kp: Any = None,

@@ -152,10 +152,12 @@ class _Pencil:
             X = np.empty_like(Xp)
             X[self.perm] = Xp
             return X
-        from scipy.sparse.linalg import splu
+        from ..sparse_factor import budgeted_splu, pencil_plan
 
         Z = (self.K + s * self.D + (s * s) * self.M).tocsc()
-        return splu(Z).solve(np.asarray(R, dtype=dt))
+        if getattr(self, "_plan", None) is None:     # k23a: one ordering and fill count for all shifts
+            self._plan = pencil_plan(self.K, self.D, self.M, name="p^2 M - p D + K")
+        return budgeted_splu(Z, "p^2 M - p D + K", plan=self._plan).solve(np.asarray(R, dtype=dt))
 
 
 def lradi_h2(model: Any, controller: Any, *, Kp: Any = None, weights: Any = None, rtol: float = 1e-5,

@@ -377,7 +377,10 @@ def fe_plate(nx: int = 8, ny: int | None = None, *, cell: float = 1.0, depth: fl
 
         from ..certify.structure.witness import start_vector
 
-        lam = np.sort(eigsh(K, k=4, M=M, sigma=0.0, which="LM", return_eigenvectors=False, v0=start_vector(N)))
+        from ..sparse_factor import shift_invert_operator
+
+        lam = np.sort(eigsh(K, k=4, M=M, sigma=0.0, which="LM", return_eigenvectors=False, v0=start_vector(N),
+                            OPinv=shift_invert_operator(K, M, 0.0, "K")))
     w = np.sqrt(np.maximum(lam, 0.0))
     w1, w4 = float(w[0]), float(w[-1])
     alpha, beta = rayleigh_coefficients(zeta, w1, w4 if w4 > w1 else 10 * w1)

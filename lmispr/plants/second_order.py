@@ -331,11 +331,11 @@ class SecondOrderModel:
         >>> round(complex(g[0, 0]).imag, 12), complex(g[0, 0]).real
         (0.333333333333, 0.0)
         """
-        from scipy.sparse.linalg import splu
+        from ..sparse_factor import budgeted_splu
 
         w = float(omega)
         Z = (self.sparse("K") - (w * w) * self.sparse("M") + (1j * w) * self.sparse("D")).tocsc()
-        X = splu(Z).solve(self.dense("B").astype(complex))
+        X = budgeted_splu(Z, f"K - w^2 M + j w D at w = {w:.6g}").solve(self.dense("B").astype(complex))
         return (self.sparse("Cq") @ X + (1j * w) * (self.sparse("Cv") @ X)) + self.Dff
 
     def with_outputs(self, Cq: Any = None, Cv: Any = None, Dff: Any = None, name: str | None = None

@@ -144,9 +144,9 @@ def modal_model(model: SecondOrderModel, k: int, *, static_correction: bool = Tr
     Cq = None if model.Cq is None else model.sparse("Cq") @ Phi
     corr = None
     if static_correction and model.Cq is not None and lam[0] > 0:
-        from scipy.sparse.linalg import splu
+        from ..sparse_factor import budgeted_splu
 
-        X = splu(K.tocsc()).solve(model.dense("B"))
+        X = budgeted_splu(K, "K", diag_pivot_thresh=0.0).solve(model.dense("B"))     # k23a: budgeted, K > 0
         corr = np.asarray(model.sparse("Cq") @ X) - Cq @ (Bm / lam[:, None])
     mm = SecondOrderModel(np.eye(k), 0.5 * (Dm + Dm.T), np.diag(lam), Bm, Cq=Cq, Cv=Cv, Dff=model.Dff,
                           name=f"{model.name}-modal{k}",

@@ -309,8 +309,8 @@ def prove_definite(X: Any, name: str, ordering: str = ORDERINGS[0], *, raw: Any 
     from .extended import EXTENDED_ORDERINGS, check_definite_extended, extended_available
 
     t = check_definite(X, name, ordering=ordering, extra_delta=extra_delta)
-    if t.holds is not None or not extended:
-        return t
+    if t.holds is not None or not extended or t.reason.startswith("not attempted"):
+        return t                 # (a refusal for memory: the extended profile factorization is larger still)
     if not extended_available():
         return replace(t, reason=t.reason + "; the extended-precision route needs python-flint (lmispr[rigorous])")
     eo = EXTENDED_ORDERINGS[1] if ordering == ORDERINGS[1] else EXTENDED_ORDERINGS[0]
@@ -459,6 +459,7 @@ def certify_second_order(model: Any, strict: bool, method: str = "auto", *, tole
         if Kp.shape != (model.n_inputs, model.n_inputs):
             raise ValueError(f"Kp must be {model.n_inputs} x {model.n_inputs}, found shape {Kp.shape}")
     lam_dff, b_dff = _dff_eigs(np.asarray(model.Dff))
+    tests: dict[str, DefinitenessTest] = {}
     if model.collocated:
         tests = energy_tests(model, strict, slack, Kp=Kp)
         tM, tK, tD = tests["M"], tests["K"], tests["D"]
@@ -494,8 +495,9 @@ def certify_second_order(model: Any, strict: bool, method: str = "auto", *, tole
                                               t0)
             if model.n_states <= dense_max_states:
                 return _dense(model, strict, "auto", t0, dense_kwargs, tols)
+            over = any(t.reason.startswith("not attempted") for t in tests.values())
             return _structure_certificate(model, Verdict.INCONCLUSIVE, True, method, {
-                **common, "reason": "definiteness_undecided",
+                **common, "reason": "factorization_over_memory_budget" if over else "definiteness_undecided",
                 "explanation": f"SPR needs K > 0 and D_s > 0 (A Hurwitz); K: {tK.reason}; D: {tD.reason}; no "
                                f"undamped or rigid mode among the lowest {n_modes} modes"}, tests, tols, t0)
         # PR
@@ -534,6 +536,10 @@ def certify_second_order(model: Any, strict: bool, method: str = "auto", *, tole
         ev["explanation"] = (f"{'non-collocated' if not model.collocated else 'energy conditions not met'}, "
                              f"2N = {model.n_states} > dense_max_states = {dense_max_states}: no certificate route; "
                              f"no frequency witness at the sampled frequencies")
+        refused = [f"{k}: {t.reason}" for k, t in (tests or {}).items() if t.reason.startswith("not attempted")]
+        if refused or "memory" in ev:           # a factorization over the memory budget: say so first
+            ev["reason"] = "factorization_over_memory_budget"
+            ev["explanation"] = "; ".join(refused + ([ev["memory"]] if "memory" in ev else []))
     return _structure_certificate(model, verdict, strict, method, {"collocated": model.collocated, **ev}, {}, tols,
                                   t0, solver={"name": "sparse-lu", "status": "witness"})
 

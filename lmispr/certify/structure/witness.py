@@ -34,8 +34,9 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401 - sp.linalg.norm
-from scipy.sparse.linalg import eigsh, splu
+from scipy.sparse.linalg import eigsh
 
+from ...sparse_factor import FactorMemoryError, FactorPlan, budgeted_splu, pencil_plan, shift_invert_operator
 from ..numerics.decisions import DECISION_FACTOR
 
 __all__ = ["lowest_modes", "start_vector", "frequency_response", "frequency_witness", "undamped_mode", "recheck_witness"]
@@ -65,7 +66,11 @@ def lowest_modes(model: Any, k: int, *, sigma: float = 0.0) -> tuple[np.ndarray,
     :func:`start_vector`, so the same model gives the same modes bit for bit);
     a singular ``K - sigma M`` (rigid-body modes at ``sigma = 0``) is retried
     at a small negative shift. Each mode is signed so that its entry of
-    largest magnitude is positive.
+    largest magnitude is positive. The shift-invert solves use
+    :func:`lmispr.sparse_factor.shift_invert_operator` (a nested-dissection
+    factorization within the memory budget; over it
+    :class:`~lmispr.sparse_factor.FactorMemoryError` is raised before any
+    allocation).
 
     Examples
     --------
@@ -82,11 +87,15 @@ def lowest_modes(model: Any, k: int, *, sigma: float = 0.0) -> tuple[np.ndarray,
 
         lam, Phi = sla.eigh(K.toarray(), M.toarray(), subset_by_index=[0, k - 1])
     else:
+        # OPinv: (K - sigma M)^-1 by a budgeted factorization with a mesh ordering (FactorMemoryError over budget)
         try:
-            lam, Phi = eigsh(K, k=k, M=M, sigma=sigma, which="LM", v0=start_vector(N))
+            lam, Phi = eigsh(K, k=k, M=M, sigma=sigma, which="LM", v0=start_vector(N),
+                             OPinv=shift_invert_operator(K, M, sigma))
         except (RuntimeError, ValueError):
             scale = float(np.max(K.diagonal())) / float(np.max(M.diagonal()))
-            lam, Phi = eigsh(K, k=k, M=M, sigma=sigma - 1e-8 * scale, which="LM", v0=start_vector(N))
+            s2 = sigma - 1e-8 * scale
+            lam, Phi = eigsh(K, k=k, M=M, sigma=s2, which="LM", v0=start_vector(N),
+                             OPinv=shift_invert_operator(K, M, s2))
     order = np.argsort(lam)
     lam, Phi = lam[order], Phi[:, order]
     nrm = np.sqrt(np.einsum("ij,ij->j", Phi, M @ Phi))
@@ -100,8 +109,18 @@ def _cw(model: Any, w: float) -> sp.csc_matrix:
     return (model.sparse("Cq") + (1j * w) * model.sparse("Cv")).tocsc()
 
 
-def frequency_response(model: Any, w: float, *, ordering: str = "MMD_AT_PLUS_A") -> tuple[np.ndarray, float]:
+def _z_plan(model: Any, ordering: str) -> FactorPlan:
+    """The plan of ``K - w^2 M + j w D`` (its pattern does not depend on ``w > 0``)."""
+    return pencil_plan(model.sparse("K"), model.sparse("M"), model.sparse("D"), ordering=ordering)
+
+
+def frequency_response(model: Any, w: float, *, ordering: str = "nd", plan: FactorPlan | None = None
+                       ) -> tuple[np.ndarray, float]:
     """``(G(j w), bound)``: the response by a sparse LU and the residual-based bound on its 2-norm error.
+
+    The LU is :func:`lmispr.sparse_factor.budgeted_splu` (``ordering``, or
+    the given ``plan`` of the pattern): over the memory budget it raises
+    :class:`~lmispr.sparse_factor.FactorMemoryError` before allocating.
 
     Examples
     --------
@@ -115,7 +134,7 @@ def frequency_response(model: Any, w: float, *, ordering: str = "MMD_AT_PLUS_A")
     B = model.dense("B").astype(complex)
     C = _cw(model, w)
     Ch = C.conj().T.toarray()
-    lu = splu(Z, permc_spec=ordering)
+    lu = budgeted_splu(Z, f"K - w^2 M + j w D at w = {w:.6g}", ordering=ordering, plan=plan)
     X = lu.solve(B)
     Y = lu.solve(Ch, trans="H")                      # the adjoint solve Z^H Y = C^H
     Za = abs(Z)
@@ -157,15 +176,28 @@ def _violates(lam: float, b: float, scale: float, tol: float) -> bool:
 
 
 def frequency_witness(model: Any, strict: bool, tols: Mapping[str, float], *, n_modes: int = 20,
-                      ordering: str = "MMD_AT_PLUS_A") -> dict[str, Any]:
+                      ordering: str = "nd") -> dict[str, Any]:
     """Search a frequency where ``G + G^H`` is decisively not positive semidefinite (see the module docstring).
+
+    A factorization over the memory budget ends the search: not refuted,
+    ``reason = "factorization_over_memory_budget"`` and the estimate in
+    ``memory``.
 
     Returns the evidence: ``refuted`` (bool), and for a witness ``reason =
     "hermitian_part_not_positive_definite"``, ``omega``, ``lambda_min``,
     ``lambda_min_error_bound``, ``scale``, ``frequencies_tried``.
     """
+    try:
+        return _frequency_witness(model, strict, tols, n_modes, ordering)
+    except FactorMemoryError as exc:
+        return {"refuted": False, "reason": "factorization_over_memory_budget", "memory": str(exc)}
+
+
+def _frequency_witness(model: Any, strict: bool, tols: Mapping[str, float], n_modes: int, ordering: str
+                       ) -> dict[str, Any]:
     tol = float(tols.get("tol", 1e-9))
     lam, Phi = lowest_modes(model, n_modes)
+    plan = _z_plan(model, ordering)
     w = np.sqrt(np.maximum(lam, 0.0))
     Ds = model.sparse("D")
     Ds = (Ds + Ds.T) * 0.5
@@ -183,7 +215,7 @@ def frequency_witness(model: Any, strict: bool, tols: Mapping[str, float], *, n_
                             "lowest_frequencies": w[:5].tolist()}
     worst = math.inf
     for c in cand:
-        G, b = frequency_response(model, c, ordering=ordering)
+        G, b = frequency_response(model, c, plan=plan)
         lm, lb, sc = _hermitian_min(G, b)
         if lm < worst:
             worst = lm
@@ -197,12 +229,15 @@ def frequency_witness(model: Any, strict: bool, tols: Mapping[str, float], *, n_
 
 
 def undamped_mode(model: Any, *, n_modes: int = 20, hurwitz_tol: float = 1e-9) -> dict[str, Any] | None:
-    """Evidence of a rigid-body or an undamped mode among the lowest ``n_modes``, or None."""
-    lam, Phi = lowest_modes(model, n_modes)
+    """Evidence of a rigid-body or an undamped mode among the lowest ``n_modes``, or None (also over the memory budget)."""
+    try:
+        lam, Phi = lowest_modes(model, n_modes)
+        lam_max = _lam_max(model)
+    except FactorMemoryError:
+        return None
     K, M = model.sparse("K"), model.sparse("M")
     Ds = model.sparse("D")
     Ds = (Ds + Ds.T) * 0.5
-    lam_max = _lam_max(model)
     knorm, mnorm = float(sp.linalg.norm(K, 1)), float(sp.linalg.norm(M, 1))
     for i in range(len(lam)):
         phi = Phi[:, i]
@@ -229,7 +264,7 @@ def _lam_max(model: Any, name: str = "K") -> float:
         import scipy.linalg as sla
 
         return float(sla.eigh(K.toarray(), M.toarray(), eigvals_only=True)[-1])
-    lu = splu(M.tocsc())
+    lu = budgeted_splu(M, "M", diag_pivot_thresh=0.0)
     from scipy.sparse.linalg import LinearOperator
 
     Minv = LinearOperator(M.shape, matvec=lambda x: lu.solve(np.asarray(x, dtype=float)))
@@ -255,7 +290,10 @@ def recheck_witness(model: Any, evidence: Mapping[str, Any], strict: bool, tols:
         if w == 0.0 and model.collocated:
             S = model.Dff + model.Dff.T
             return float(np.linalg.eigvalsh(S)[0]) < 0
-        G, b = frequency_response(model, w, ordering="COLAMD")
+        try:
+            G, b = frequency_response(model, w, ordering="levelset")     # another ordering than the search's
+        except FactorMemoryError:
+            return False
         lm, lb, sc = _hermitian_min(G, b)
         return _violates(lm, lb, sc, tol)
     if reason == "stiffness_indefinite":
