@@ -64,7 +64,8 @@ __all__ = [
 
 #: ``"nd"``: METIS nested dissection when ``pymetis`` is installed, else the level-set dissection (seed 0)
 #: (in :func:`plan_factor`: or reverse Cuthill-McKee when its counted fill is smaller, as on slender beams);
-#: ``"levelset"``: the level-set dissection with seed 1 (an ordering independent of ``"nd"``);
+#: ``"levelset"``: the level-set dissection with seed 1 (an ordering independent of ``"nd"``; in
+#: :func:`plan_factor`: or Cuthill-McKee, the reverse of RCM, on slender structures);
 #: ``"rcm"``: reverse Cuthill-McKee (a band ordering); ``"natural"``: the given order.
 ORDERING_METHODS = ("nd", "levelset", "rcm", "natural")
 
@@ -83,7 +84,7 @@ PIVOT_FILL_MARGIN = 1.5
 DEFAULT_PIVOT_THRESH = 0.1
 
 #: Leaves of the level-set dissection: subgraphs of at most this many vertices are ordered by RCM.
-_LEAF = 64
+_LEAF = 200
 
 
 class FactorMemoryError(MemoryError):
@@ -200,9 +201,7 @@ def _split(G: sp.csr_matrix, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     """``(part_a, part_b, separator)`` of a connected graph by a middle breadth-first level, or None."""
     n = G.shape[0]
     start = int(np.random.default_rng(seed).integers(n)) if seed else 0
-    for _ in range(2):                                   # two sweeps: a pseudo-peripheral start
-        lev = _levels(G, start)
-        start = int(np.argmax(lev))
+    start = int(np.argmax(_levels(G, start)))           # one sweep: a pseudo-peripheral start
     lev = _levels(G, start)
     depth = int(lev.max())
     if depth < 2:
@@ -254,11 +253,11 @@ def _dissect(G: sp.csr_matrix, seed: int) -> np.ndarray:
 def levelset_dissection(A: Any, *, seed: int = 0) -> np.ndarray:
     """A nested dissection ordering of the pattern of ``A + A'`` by breadth-first level-set separators.
 
-    Each connected subgraph larger than 64 vertices is split by the middle
+    Each connected subgraph larger than 200 vertices is split by the middle
     level of a breadth-first search from a pseudo-peripheral vertex (the
     start of the search is vertex 0 for ``seed=0``, a seeded random vertex
     otherwise), the parts are ordered first and the separator last; small
-    subgraphs are ordered by reverse Cuthill-McKee.
+    subgraphs (up to 200 vertices) are ordered by reverse Cuthill-McKee.
 
     Examples
     --------
@@ -410,13 +409,38 @@ def _lca(parent: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return up[0][x]
 
 
+def _best_ordering(A: Any, ordering: str) -> tuple[np.ndarray, str, np.ndarray, np.ndarray]:
+    """``(perm, label, counts, post)``; for ``"nd"``/``"levelset"`` a band ordering first when it fills little.
+
+    A slender (1-D) structure has a band ordering with ``nnz(L) <= 2 nnz(A)``:
+    it is kept without the dissection (``"nd"``: reverse Cuthill-McKee;
+    ``"levelset"``: its reverse, Cuthill-McKee, so that the two orderings
+    differ). Otherwise the dissection is computed and the smaller fill kept.
+    """
+    if ordering not in ("nd", "levelset"):
+        perm, label = fill_ordering(A, ordering)
+        counts, _, post = cholesky_counts(A, perm)
+        return perm, label, counts, post
+    band, _ = fill_ordering(A, "rcm")
+    band, blabel = (band, "rcm") if ordering == "nd" else (band[::-1].copy(), "cm")
+    cb, _, pb = cholesky_counts(A, band)
+    if cb.sum() <= 2 * sp.csr_matrix(A).nnz:
+        return band, blabel, cb, pb
+    perm, label = fill_ordering(A, ordering)
+    counts, _, post = cholesky_counts(A, perm)
+    if cb.sum() < counts.sum():
+        return band, blabel, cb, pb
+    return perm, label, counts, post
+
+
 def plan_factor(A: Any, name: str = "A", *, ordering: str = "nd", budget: float | None = None,
                 kind: str = "real", fill_margin: float = 1.0) -> FactorPlan:
     """The ordering, exact fill and memory estimate of a factorization of ``A`` (no numeric work).
 
     ``ordering="nd"`` keeps nested dissection or reverse Cuthill-McKee,
     whichever has the smaller exact fill (RCM wins on slender 1-D
-    structures). ``kind`` is ``"real"`` or ``"complex"`` (the bytes per entry of
+    structures, and is kept without computing the dissection when
+    ``nnz(L) <= 2 nnz(A)``); ``"levelset"`` likewise with Cuthill-McKee. ``kind`` is ``"real"`` or ``"complex"`` (the bytes per entry of
     :data:`SPLU_BYTES_PER_FILL`), ``fill_margin`` multiplies the fill (for
     pivoting), ``budget`` defaults to :func:`lmispr.memory.memory_budget`.
 
@@ -431,13 +455,7 @@ def plan_factor(A: Any, name: str = "A", *, ordering: str = "nd", budget: float 
     t0 = time.perf_counter()
     if kind not in SPLU_BYTES_PER_FILL:
         raise ValueError(f"kind must be one of {tuple(SPLU_BYTES_PER_FILL)}, found {kind!r}")
-    perm, label = fill_ordering(A, ordering)
-    counts, _, post = cholesky_counts(A, perm)
-    if ordering == "nd":                       # a slender (1-D) structure: a band ordering fills less
-        p2, l2 = fill_ordering(A, "rcm")
-        c2, _, post2 = cholesky_counts(A, p2)
-        if c2.sum() < counts.sum():
-            perm, label, counts, post = p2, l2, c2, post2
+    perm, label, counts, post = _best_ordering(A, ordering)
     n = counts.size
     nnz_l = int(counts.sum())
     nnz_a = int(sp.csr_matrix(A).nnz)

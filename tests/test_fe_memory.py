@@ -18,7 +18,7 @@ from scipy.spatial import Delaunay
 import lmispr
 import lmispr.sparse_factor as sf
 from lmispr.certify.structure.definiteness import ORDERINGS, check_definite, check_semidefinite
-from lmispr.plants import SecondOrderModel, fe_plate, fe_truss
+from lmispr.plants import SecondOrderModel, fe_beam, fe_plate, fe_truss
 from lmispr.sparse_factor import FactorMemoryError, budgeted_splu, cholesky_counts, fill_ordering, plan_factor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,7 +70,8 @@ def test_fill_count_against_a_dense_symbolic_elimination():
     assert int(np.tril(P).sum()) == int(cholesky_counts(A, perm)[0].sum())
 
 
-@pytest.mark.parametrize("make", [lambda: fe_plate(6), lambda: fe_truss(20)], ids=["plate", "truss"])
+@pytest.mark.parametrize("make", [lambda: fe_plate(6), lambda: fe_truss(20), lambda: fe_beam(200)],
+                         ids=["plate", "truss", "beam"])
 def test_fill_count_on_fe_models(make):
     m = make()
     K = m.sparse("K").tocsc()
@@ -78,8 +79,9 @@ def test_fill_count_on_fe_models(make):
     G = K.copy()
     G.data = rng.uniform(-1.0, 1.0, G.nnz)                          # generic values on K's pattern
     G = (abs(G + G.T) + sp.diags(np.full(K.shape[0], 100.0))).tocsc()
-    for method in ORDERINGS:
-        plan = plan_factor(K, "K", ordering=method)
+    plans = [plan_factor(K, "K", ordering=method) for method in ORDERINGS]
+    assert not np.array_equal(plans[0].perm, plans[1].perm)        # certify and verify() factor differently
+    for plan in plans:
         assert _superlu_l_nnz(G, plan.perm)[0] == plan.nnz_l
         nl, _, diag = _superlu_l_nnz(K, plan.perm)                  # K's own values: exact cancellations only
         assert diag and nl <= plan.nnz_l and nl >= 0.97 * plan.nnz_l
