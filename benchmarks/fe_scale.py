@@ -147,7 +147,8 @@ def _point(stage: str, dof: int, repeat: int, structure: str = "beam") -> dict:
             SecondOrderModel(model.M, model.D, model.K, model.B)
         elif stage in ("certify", "refute_nc"):
             c = lmispr.certify_pr(model)
-            out = {"verdict": c.verdict.value, "reason": c.reason, "verified": bool(c.verify())}
+            out = {"verdict": c.verdict.value, "reason": c.reason, "verified": bool(c.verify()),
+                   "factor_nnz": {k: v.get("factor_nnz") for k, v in c.evidence.get("tests", {}).items()}}
         elif stage == "reduce":
             mm = modal_model(model, 8)
             out = {"w1": float(mm.frequencies[0]), "eig_residual": float(mm.residual_rel)}
@@ -160,7 +161,8 @@ def _point(stage: str, dof: int, repeat: int, structure: str = "beam") -> dict:
             ev = loop.evidence
             out = {"loop": loop.verdict.value, "loop_reason": loop.reason,
                    "certify_seconds": ev.get("certify_seconds"), "verify_seconds": ev.get("verify_seconds"),
-                   "precision": ev.get("precision"), "test_seconds": ev.get("test_seconds")}
+                   "precision": ev.get("precision"), "test_seconds": ev.get("test_seconds"),
+                   "factor_nnz": ev.get("factor_nnz")}
         elif stage == "verify_loop":
             t0 = time.perf_counter()
             loop = certify_loop(model, ctrl[:3], ctrl[3])

@@ -149,6 +149,7 @@ def certify_loop(model: Any, controller: Any, Kp: Any = None) -> LoopCertificate
     ev["definite"] = {k: (tests[k].kind if tests[k].holds else None) for k in tests}
     ev["precision"] = {k: tests[k].ordering for k in tests}
     ev["test_seconds"] = {k: tests[k].seconds for k in tests}
+    ev["factor_nnz"] = {k: tests[k].factor_nnz for k in tests}     # nnz(L + U) of the double tests (0: not run)
     if pc.verdict is not Verdict.CERTIFIED:
         return LoopCertificate(Verdict.INCONCLUSIVE, pc, cc, kp, "plant_not_certified_pr", ev,
                                time.perf_counter() - t0)
