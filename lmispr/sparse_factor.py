@@ -64,10 +64,11 @@ __all__ = [
 
 #: ``"nd"``: METIS nested dissection when ``pymetis`` is installed, else the level-set dissection (seed 0)
 #: (in :func:`plan_factor`: or reverse Cuthill-McKee when its counted fill is smaller, as on slender beams);
-#: ``"levelset"``: the level-set dissection with seed 1 (an ordering independent of ``"nd"``; in
-#: :func:`plan_factor`: or Cuthill-McKee, the reverse of RCM, on slender structures);
+#: ``"nd2"``: METIS on the vertices relabelled by a seeded permutation, else the level-set dissection with seed 1: a second ordering,
+#: different from ``"nd"`` (in :func:`plan_factor`: or Cuthill-McKee, the reverse of RCM, on slender structures);
+#: ``"levelset"``: the level-set dissection with seed 1, with or without METIS;
 #: ``"rcm"``: reverse Cuthill-McKee (a band ordering); ``"natural"``: the given order.
-ORDERING_METHODS = ("nd", "levelset", "rcm", "natural")
+ORDERING_METHODS = ("nd", "nd2", "levelset", "rcm", "natural")
 
 #: Peak bytes per stored entry of ``L`` (``nnz(L)``, diagonal included) of one SuperLU factorization and its
 #: solves, real and complex. Measured in a subprocess (``VmHWM`` beyond the input, ``benchmarks/fe_memory.py``):
@@ -177,9 +178,16 @@ def metis_available() -> bool:
     return True
 
 
-def _metis_order(G: sp.csr_matrix) -> np.ndarray:
+def _metis_order(G: sp.csr_matrix, seed: int = 0) -> np.ndarray:
+    """METIS nested dissection; ``seed != 0`` relabels the vertices first (a seeded permutation), which gives
+    METIS another ordering (its ``seed`` option alone did not change it here)."""
     import pymetis
 
+    if seed:
+        q = np.random.default_rng(seed).permutation(G.shape[0])
+        Gq = G[q][:, q].tocsr()
+        Gq.sort_indices()
+        return q[_metis_order(Gq, 0)]
     opts = pymetis.Options()
     opts.seed = 0
     adj = np.asarray(G.indptr, dtype=np.int64), np.asarray(G.indices, dtype=np.int64)
@@ -290,6 +298,10 @@ def fill_ordering(A: Any, method: str = "nd") -> tuple[np.ndarray, str]:
         if metis_available() and n > _LEAF:
             return _metis_order(G), "nd/metis"
         return _dissect(G, 0).astype(np.int64), "nd/levelset"
+    if method == "nd2":
+        if metis_available() and n > _LEAF:
+            return _metis_order(G, seed=1), "nd2/metis"
+        return _dissect(G, 1).astype(np.int64), "nd2/levelset"
     if method == "levelset":
         return _dissect(G, 1).astype(np.int64), "levelset"
     raise ValueError(f"method must be one of {ORDERING_METHODS}, found {method!r}")
@@ -415,9 +427,9 @@ def _best_ordering(A: Any, ordering: str) -> tuple[np.ndarray, str, np.ndarray, 
     A slender (1-D) structure has a band ordering with ``nnz(L) <= 2 nnz(A)``:
     it is kept without the dissection (``"nd"``: reverse Cuthill-McKee;
     ``"levelset"``: its reverse, Cuthill-McKee, so that the two orderings
-    differ). Otherwise the dissection is computed and the smaller fill kept.
+    differ; ``"nd2"`` too). Otherwise the dissection is computed and the smaller fill kept.
     """
-    if ordering not in ("nd", "levelset"):
+    if ordering not in ("nd", "nd2", "levelset"):
         perm, label = fill_ordering(A, ordering)
         counts, _, post = cholesky_counts(A, perm)
         return perm, label, counts, post
@@ -440,7 +452,7 @@ def plan_factor(A: Any, name: str = "A", *, ordering: str = "nd", budget: float 
     ``ordering="nd"`` keeps nested dissection or reverse Cuthill-McKee,
     whichever has the smaller exact fill (RCM wins on slender 1-D
     structures, and is kept without computing the dissection when
-    ``nnz(L) <= 2 nnz(A)``); ``"levelset"`` likewise with Cuthill-McKee. ``kind`` is ``"real"`` or ``"complex"`` (the bytes per entry of
+    ``nnz(L) <= 2 nnz(A)``); ``"nd2"`` and ``"levelset"`` likewise with Cuthill-McKee. ``kind`` is ``"real"`` or ``"complex"`` (the bytes per entry of
     :data:`SPLU_BYTES_PER_FILL`), ``fill_margin`` multiplies the fill (for
     pivoting), ``budget`` defaults to :func:`lmispr.memory.memory_budget`.
 

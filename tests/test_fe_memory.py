@@ -46,7 +46,7 @@ def _superlu_l_nnz(A: sp.csc_matrix, perm: np.ndarray) -> tuple[int, int, bool]:
 
 
 @pytest.mark.parametrize("seed,dim", [(0, 2), (1, 2), (2, 3)])
-@pytest.mark.parametrize("method", ["nd", "levelset", "rcm", "natural"])
+@pytest.mark.parametrize("method", ["nd", "nd2", "levelset", "rcm", "natural"])
 def test_fill_count_equals_superlu_on_random_meshes(seed, dim, method):
     A = _mesh_matrix(seed, 400 if dim == 2 else 250, dim)
     plan = plan_factor(A, "A", ordering=method)
@@ -103,8 +103,8 @@ def test_levelset_fallback_without_metis(monkeypatch):
     A = _mesh_matrix(7, 300, 2)
     perm, name = fill_ordering(A, "nd")
     assert name == "nd/levelset" and sorted(perm.tolist()) == list(range(300))
-    p2, _ = fill_ordering(A, "levelset")
-    assert not np.array_equal(perm, p2)                             # the verify() ordering is another one
+    p2, name2 = fill_ordering(A, "nd2")
+    assert name2 == "nd2/levelset" and not np.array_equal(perm, p2)  # the verify() ordering is another one
     with pytest.raises(ValueError, match="method must be one of"):
         fill_ordering(A, "amd")
 

@@ -59,13 +59,16 @@ __all__ = ["DefinitenessTest", "check_definite", "check_semidefinite", "ORDERING
 _U = np.finfo(float).eps / 2
 #: The symmetric orderings: the first is used by the certifier, the second by ``verify()`` (an independent
 #: factorization). ``"nd"`` is METIS nested dissection (``pymetis``, extra ``[mesh]``; without it the
-#: level-set dissection from vertex 0), ``"levelset"`` the own level-set dissection from a seeded vertex
-#: (:func:`lmispr.sparse_factor.fill_ordering`). Both fills are counted exactly before the factorization.
-#: On ``fe_plate(40)``'s K: nnz(L) 0.42 M (nd) and 0.65 M (levelset) against 1.43 M (MMD_AT_PLUS_A).
+#: level-set dissection from vertex 0), ``"nd2"`` METIS on seeded relabelled vertices (without it the own level-set
+#: dissection from a seeded vertex; :func:`lmispr.sparse_factor.fill_ordering`); on slender structures RCM and
+#: its reverse. Both fills are counted exactly before the factorization. The own level-set dissection fills
+#: about twice as much as METIS on the 10^5-DOF plate (D: 24.2 M against 11.3 M), which put verify() over the
+#: budget: so the second ordering is METIS on relabelled vertices when METIS is there.
+#: On ``fe_plate(40)``'s K: nnz(L) 0.42 M (nd) and 0.71 M (levelset) against 1.43 M (MMD_AT_PLUS_A).
 #: SuperLU's own orderings (``LEGACY_ORDERINGS``) are still accepted; their fill is not known in advance,
 #: so their estimate is the ``"nd"`` fill times ``LEGACY_FILL_MARGIN`` (a heuristic, not a bound). Any ordering
 #: is sound: the factorization is accepted only when its row and column permutations agree (a congruence).
-ORDERINGS = ("nd", "levelset")
+ORDERINGS = ("nd", "nd2")
 LEGACY_ORDERINGS = ("MMD_AT_PLUS_A", "MMD_ATA", "COLAMD", "NATURAL")
 LEGACY_FILL_MARGIN = 4.0
 
@@ -304,6 +307,7 @@ def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_del
                                 reason=f"a pivot {p0:.3g} <= 0 but no decisive witness (|z' {name} z| within its "
                                        f"rounding bound): singular or semidefinite to rounding")
     tau = 4.0 * delta0
+    del lu                                          # not needed any more: the shifted factorization replaces it
     if tau >= 0.5:
         return DefinitenessTest(name, "positive_definite", None, delta=delta0, min_pivot=p0, ordering=ordering,
                                 factor_nnz=nnz, seconds=time.perf_counter() - t0,
