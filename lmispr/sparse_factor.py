@@ -19,8 +19,9 @@ killer ends the process). Here the order is the other way round:
    tree's, ``O(nnz(A))``.
 3. **Estimate and budget.** :func:`plan_factor` turns the count into bytes
    (measured coefficients, :data:`SPLU_BYTES_PER_FILL`) and compares them
-   with a budget (:func:`lmispr.memory.memory_budget`, a quarter of the
-   physical memory by default). :func:`budgeted_splu` factorizes the
+   with a budget (:func:`factor_budget`: the environment variable
+   ``LMISPR_FACTOR_MEMORY_GB``, else :func:`lmispr.memory.memory_budget`, a
+   quarter of the physical memory). :func:`budgeted_splu` factorizes the
    pre-permuted matrix with ``permc_spec="NATURAL"`` only when the estimate
    fits, and raises :class:`FactorMemoryError` (a ``MemoryError``) naming
    the matrix, the estimate and the budget otherwise.
@@ -47,6 +48,8 @@ from .memory import memory_budget
 __all__ = [
     "FactorMemoryError",
     "FactorPlan",
+    "BUDGET_ENV",
+    "factor_budget",
     "PermutedLU",
     "ORDERING_METHODS",
     "SPLU_BYTES_PER_FILL",
@@ -88,6 +91,38 @@ DEFAULT_PIVOT_THRESH = 0.1
 _LEAF = 200
 
 
+#: The environment variable that sets the budget of the sparse factorizations, in GiB.
+BUDGET_ENV = "LMISPR_FACTOR_MEMORY_GB"
+
+
+def factor_budget() -> float:
+    """The default budget of a sparse factorization, in bytes.
+
+    ``LMISPR_FACTOR_MEMORY_GB`` (GiB) when it is set, else
+    :func:`lmispr.memory.memory_budget` (a quarter of the physical memory,
+    at most half of the address-space headroom). A value that is not a
+    nonnegative number raises ValueError naming the variable.
+
+    Examples
+    --------
+    >>> import os
+    >>> os.environ.get(BUDGET_ENV) is not None or factor_budget() == memory_budget()
+    True
+    """
+    import os
+
+    raw = os.environ.get(BUDGET_ENV)
+    if raw is None or raw.strip() == "":
+        return memory_budget()
+    try:
+        gib = float(raw)
+    except ValueError:
+        gib = float("nan")
+    if not gib >= 0 or not math.isfinite(gib):
+        raise ValueError(f"{BUDGET_ENV} must be a nonnegative number of GiB, found {raw!r}")
+    return gib * 2 ** 30
+
+
 class FactorMemoryError(MemoryError):
     """A sparse factorization refused before it started: its estimated memory exceeds the budget.
 
@@ -103,8 +138,9 @@ class FactorMemoryError(MemoryError):
         self.name, self.estimate, self.budget = name, float(estimate), float(budget)
         super().__init__(
             f"the sparse factorization of {name} would need about {estimate / 2 ** 30:.3g} GiB ({detail}), over the "
-            f"memory budget of {budget / 2 ** 30:.3g} GiB: give a larger budget (memory_budget=...) on a machine "
-            f"with more memory, or reduce the model")
+            f"memory budget of {budget / 2 ** 30:.3g} GiB: on a machine with more memory, raise the budget "
+            f"(environment variable {BUDGET_ENV}=<GiB>, or memory_budget=/budget= where the function takes it), "
+            f"or reduce the model")
 
 
 @dataclass(frozen=True)
@@ -454,7 +490,7 @@ def plan_factor(A: Any, name: str = "A", *, ordering: str = "nd", budget: float 
     structures, and is kept without computing the dissection when
     ``nnz(L) <= 2 nnz(A)``); ``"nd2"`` and ``"levelset"`` likewise with Cuthill-McKee. ``kind`` is ``"real"`` or ``"complex"`` (the bytes per entry of
     :data:`SPLU_BYTES_PER_FILL`), ``fill_margin`` multiplies the fill (for
-    pivoting), ``budget`` defaults to :func:`lmispr.memory.memory_budget`.
+    pivoting), ``budget`` defaults to :func:`factor_budget`.
 
     Examples
     --------
@@ -472,7 +508,7 @@ def plan_factor(A: Any, name: str = "A", *, ordering: str = "nd", budget: float 
     nnz_l = int(counts.sum())
     nnz_a = int(sp.csr_matrix(A).nnz)
     est = SPLU_BYTES_PER_FILL[kind] * fill_margin * nnz_l + 48.0 * nnz_a + 64.0 * n
-    bud = memory_budget() if budget is None else float(budget)
+    bud = factor_budget() if budget is None else float(budget)
     return FactorPlan(perm[post], label, n, nnz_a, nnz_l, float(est), bud, time.perf_counter() - t0)
 
 

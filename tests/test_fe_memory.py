@@ -213,3 +213,17 @@ def test_address_space_cap_gives_inconclusive_not_a_crash():
     assert out["nnz_l"] * 280 > 150 * 2 ** 20
     assert out["verdict"] == "inconclusive" and out["reason"] == "factorization_over_memory_budget"
     assert "GiB" in out["explanation"]
+
+
+def test_budget_from_the_environment(monkeypatch):
+    m = fe_plate(9)
+    monkeypatch.setenv(sf.BUDGET_ENV, "0.00001")                     # 10 kB
+    assert sf.factor_budget() == pytest.approx(1e-5 * 2 ** 30)
+    cert = lmispr.certify_pr(m)
+    assert cert.verdict is lmispr.Verdict.INCONCLUSIVE and cert.reason == "factorization_over_memory_budget"
+    assert sf.BUDGET_ENV in cert.evidence["explanation"]
+    monkeypatch.setenv(sf.BUDGET_ENV, "lots")
+    with pytest.raises(ValueError, match="LMISPR_FACTOR_MEMORY_GB must be a nonnegative number"):
+        sf.factor_budget()
+    monkeypatch.setenv(sf.BUDGET_ENV, "8")
+    assert lmispr.certify_pr(m).verdict is lmispr.Verdict.CERTIFIED

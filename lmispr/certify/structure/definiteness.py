@@ -258,8 +258,8 @@ def check_definite(A: Any, name: str, *, ordering: str = ORDERINGS[0], extra_del
     is added to the rounding bound (in the scaled coordinates): a known
     bound on ``||S (A - A_exact) S||_2`` when ``A`` is a rounded version of
     the matrix to be tested (e.g. ``fl(K + B Kp B')``). ``memory_budget``
-    (bytes; default :func:`lmispr.memory.memory_budget`, a quarter of the
-    physical memory) bounds the estimated memory of the factorization: over
+    (bytes; default :func:`lmispr.sparse_factor.factor_budget`, a quarter of
+    the physical memory or ``LMISPR_FACTOR_MEMORY_GB``) bounds the estimated memory of the factorization: over
     it, the test is undecided with the estimate in the reason, before any
     allocation. An undecided result
     can be decided for the stored data by
