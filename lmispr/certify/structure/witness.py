@@ -291,7 +291,7 @@ def recheck_witness(model: Any, evidence: Mapping[str, Any], strict: bool, tols:
             S = model.Dff + model.Dff.T
             return float(np.linalg.eigvalsh(S)[0]) < 0
         try:
-            G, b = frequency_response(model, w, ordering="levelset")     # another ordering than the search's
+            G, b = frequency_response(model, w, ordering="nd2")     # another ordering than the search's
         except FactorMemoryError:
             return False
         lm, lb, sc = _hermitian_min(G, b)
