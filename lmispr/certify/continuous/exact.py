@@ -29,6 +29,7 @@ from ...systems import symmetrize
 from ..numerics.analysis import _EPS, AxisTest, _Analysis, _result, _setup
 from ..numerics.conditions import _pr_necessary, _spr_necessary
 from ..numerics.sweep import _pr_violation, _scan, _strict_violation
+from . import subspace
 
 __all__ = [
     "hamiltonian_matrix",
@@ -111,7 +112,8 @@ def _spr_analysis(sys: Any, tols: Mapping[str, Any], want_schur: bool, work: Any
         an.ham = H
         hn = float(np.linalg.norm(H, 1))
         lamH = None
-        if want_schur:
+        from_eigenvalues = want_schur and N >= subspace.EIGENVECTOR_MIN_STATES and an.work.kind == "modal"
+        if want_schur and not from_eigenvalues:
             try:
                 T, Z, sdim = sla.schur(H, output="real", sort="lhp")
                 an.schur = (T, Z, int(sdim))
@@ -120,6 +122,8 @@ def _spr_analysis(sys: Any, tols: Mapping[str, Any], want_schur: bool, work: Any
                 an.evidence["schur"] = str(exc)
         if lamH is None:
             lamH = np.linalg.eigvals(H)
+        if from_eigenvalues:       # the stable subspace follows from them (continuous.subspace)
+            an.ham_eigenvalues = lamH
         sel = _near_axis(lamH, hn, axis_tol)
         for ll in lamH[sel]:
             if ll.imag >= 0:

@@ -21,6 +21,7 @@ from ...systems import symmetrize
 from ..numerics.analysis import AxisTest, _Analysis, _result
 from .exact import _spr_analysis
 from ..numerics.reduction import feedthrough_split, symmetric_correction
+from .subspace import stable_subspace_from_eigenvalues
 
 __all__ = [
     "spr_riccati",
@@ -35,6 +36,15 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
     N = red.A_r.shape[0]
     if N == 0:
         return np.zeros((0, 0)), "ok"
+    if an.schur is None and an.ham_eigenvalues is not None:
+        basis = stable_subspace_from_eigenvalues(an, an.ham_eigenvalues)
+        if basis is not None:
+            Pr, msg = _riccati_from_basis(an, *basis)
+            if Pr is not None:
+                an.evidence["stable_subspace"] = "eigenvalues"
+                return Pr, msg
+        an.ham_eigenvalues = None                 # the ordered Schur form decides instead
+    an.evidence["stable_subspace"] = "ordered Schur"
     if an.schur is None:
         try:
             T, Z, sdim = sla.schur(an.ham, output="real", sort="lhp")
@@ -42,6 +52,13 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
             return None, f"ordered Schur form: {exc}"
     else:
         T, Z, sdim = an.schur
+    return _riccati_from_basis(an, T, Z, sdim)
+
+
+def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) -> tuple[np.ndarray | None, str]:
+    """``P_r`` from a basis ``Z[:, :N]`` of the stable subspace of ``an.ham`` with ``H Z = Z T`` there."""
+    red = an.reduction
+    N = red.A_r.shape[0]
     if sdim != N:
         return None, f"the Hamiltonian has {sdim} stable eigenvalues, expected {N}"
     U1, U2 = Z[:N, :N], Z[N:, :N]
@@ -86,13 +103,54 @@ def _riccati_Pr(an: _Analysis) -> tuple[np.ndarray | None, str]:
 
 
 def _closed_loop_lyapunov(T11: np.ndarray, lu: Any, U1: np.ndarray) -> np.ndarray | None:
-    """``Delta`` with ``F_cl' Delta + Delta F_cl = -I``, ``F_cl = U1 T11 U1^-1``, by LAPACK ``trsyl``."""
-    Y, scale, info = sla.lapack.dtrsyl(T11, T11, -(U1.T @ U1), trana="T", tranb="N")
-    if info < 0 or not scale > 0 or not np.all(np.isfinite(Y)):
+    """``Delta`` with ``F_cl' Delta + Delta F_cl = -I``, ``F_cl = U1 T11 U1^-1``, by LAPACK ``trsyl``.
+
+    A block-diagonal ``T11`` (from :mod:`lmispr.certify.continuous.subspace`)
+    is solved entrywise instead (:func:`_diagonal_lyapunov`).
+    """
+    W = U1.T @ U1
+    Y = _diagonal_lyapunov(T11, W)
+    if Y is None:
+        Y, scale, info = sla.lapack.dtrsyl(T11, T11, -W, trana="T", tranb="N")
+        if info < 0 or not scale > 0 or not np.all(np.isfinite(Y)):
+            return None
+        Y = Y / scale
+    elif not np.all(np.isfinite(Y)):
         return None
-    Y = Y / scale
     W = sla.lu_solve(lu, Y, trans=1)                   # U1^-T Y
     return symmetrize(sla.lu_solve(lu, W.T, trans=1).T)   # (U1^-T Y) U1^-1
+
+
+def _diagonal_lyapunov(T: np.ndarray, W: np.ndarray) -> np.ndarray | None:
+    """``Y`` with ``T' Y + Y T = -W`` for a block-diagonal ``T`` in Schur canonical form, else None.
+
+    ``T = S Lambda S^H`` with ``S`` unitary and block diagonal (``[[1, 1], [i, -i]] / sqrt 2`` per
+    pair ``[[a, b], [-b, a]]``), so ``Y = S Yt S^H`` with
+    ``Yt_ij = -(S^H W S)_ij / (conj(lambda_i) + lambda_j)``: ``O(N^2)``.
+    """
+    sub, sup = np.diag(T, -1), np.diag(T, 1)
+    p = np.flatnonzero(sub)
+    if np.any(np.triu(T, 2)) or np.any((sup != 0) & (sub == 0)) or np.any(np.diff(p) < 2) \
+            or np.any(T[p, p] != T[p + 1, p + 1]) or np.any(sup[p] != -sub[p]):
+        return None
+    lam = np.diag(T).astype(complex)
+    lam[p] += 1j * sup[p]
+    lam[p + 1] -= 1j * sup[p]
+    r = np.sqrt(0.5)
+    M = W.astype(complex)
+    a, b = M[p].copy(), M[p + 1].copy()
+    M[p], M[p + 1] = r * (a - 1j * b), r * (a + 1j * b)                 # S^H W
+    a, b = M[:, p].copy(), M[:, p + 1].copy()
+    M[:, p], M[:, p + 1] = r * (a + 1j * b), r * (a - 1j * b)           # (S^H W) S
+    den = lam.conj()[:, None] + lam[None, :]
+    if np.any(den == 0):
+        return None
+    M = -M / den
+    a, b = M[p].copy(), M[p + 1].copy()
+    M[p], M[p + 1] = r * (a + b), r * 1j * (a - b)                      # S Yt
+    a, b = M[:, p].copy(), M[:, p + 1].copy()
+    M[:, p], M[:, p + 1] = r * (a + b), r * 1j * (b - a)                # (S Yt) S^H
+    return M.real
 
 
 def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:

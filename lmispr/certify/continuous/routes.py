@@ -154,6 +154,20 @@ def _modal_terms_route(data: StateSpaceData, tols: Mapping[str, float], ts: floa
     return ((out, an, ev) if out is not None else None), an.work
 
 
+def _schur_retry(an: _Analysis, tols: Mapping[str, float], ev: dict[str, Any], ts: float, fails: list[str]
+                 ) -> tuple[Outcome | None, list[str]]:
+    """The strict certificate again from the ordered Schur form, after the one from the eigenvalues failed."""
+    an.ham_eigenvalues = None
+    P_w, msg = strict_working_certificate(an)
+    ev["riccati"] = msg
+    ev["stable_subspace"] = an.evidence.get("stable_subspace")
+    ev["eigenvalue_subspace_failures"] = list(fails)
+    if P_w is None:
+        return None, fails
+    return _certified(an, P_w, True, tols, ev, {"name": "riccati", "status": "verified",
+                                                "seconds": time.perf_counter() - ts})
+
+
 def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
                 ) -> tuple[Outcome | None, _Analysis, dict[str, Any]]:
     """The exact test and a certificate without semidefinite programming.
@@ -187,6 +201,8 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
     P_w, msg, ref = None, "", None
     if strict and (an.holds is True or an.reason == "hermitian_part_margin_below_tol"):
         P_w, msg = strict_working_certificate(an)
+        if "stable_subspace" in an.evidence:
+            ev["stable_subspace"] = an.evidence["stable_subspace"]
     elif not strict and (an.holds is True or an.reason in ("marginally_stable", "hermitian_part_undecided")):
         P_w, msg, ref = pr_working_certificate(an.work, an.tols, cb_allow=cb_allowance(an.given, an.tols, an.work))
         an.null_dim = feedthrough_split(an.given.D, tol=tols["feedthrough_tol"],
@@ -202,6 +218,8 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
                                                       else "invariant")
         out, fails = _certified(an, P_w, strict, tols, ev, {"name": name, "status": "verified",
                                                               "seconds": time.perf_counter() - ts})
+        if out is None and strict and an.evidence.get("stable_subspace") == "eigenvalues":
+            out, fails = _schur_retry(an, tols, ev, ts, fails)
         if out is not None:
             return out, an, ev
     ev["riccati_check_failures"] = fails

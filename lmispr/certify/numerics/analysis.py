@@ -87,6 +87,7 @@ class _Analysis:
     reduction: SPRReduction | None = None
     ham: np.ndarray | None = None
     schur: tuple[np.ndarray, np.ndarray, int] | None = None
+    ham_eigenvalues: np.ndarray | None = None   # eigenvalues of ham when no Schur form was computed
     gref: float = 1.0
     null_dim: int = 0
     ev_r: FrequencyEvaluator | None = None   # the reduced system K (strict test with D + D' singular)
