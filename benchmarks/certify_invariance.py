@@ -20,7 +20,8 @@ inconclusive verdicts, whether every CERTIFIED verdict's certificate passes
 verified certificate) for KYP-constructed systems, D = 0, m = 2, in
 coordinates of condition 1e6, and, next to it, one dense ``scipy.linalg.eigvals``
 of the 2n x 2n Hamiltonian of the same system (the reference of the n = 1000
-target).
+target). The two are timed alternately, ``--repeats`` times each, and the
+medians compared, so that a change of the machine's load hits both alike.
 
 ``chain`` times the mass-spring chain in physical coordinates: SPR with
 D = 0.01, and with D = 0 PR (certify_pr) and not SPR (certify_spr).
@@ -141,12 +142,17 @@ def run_timing(args) -> None:
         base = kyp_system(n, args.inputs, rng, feedthrough=args.feedthrough)
         T, Ti = dense_similarity(n, args.cond, rng)
         sys_ = transform(base, T, Ti)
-        tc, c = median_time(lambda: certify_spr(sys_), args.repeats)
-        ok = c.verdict.value == "certified" and c.verify()
         A, B, C, D = base
         Dh = D if args.feedthrough else np.eye(args.inputs)     # any definite feedthrough: the size is what counts
         H = hamiltonian_matrix(A, B, C, Dh)
-        te, _ = median_time(lambda: sla.eigvals(H), args.repeats)
+        # alternate the two timings, so that a change of the machine's load hits both alike
+        tcs, tes = [], []
+        for _ in range(args.repeats):
+            t, c = median_time(lambda: certify_spr(sys_), 1)
+            tcs.append(t)
+            tes.append(median_time(lambda: sla.eigvals(H), 1)[0])
+        tc, te = float(np.median(tcs)), float(np.median(tes))
+        ok = c.verdict.value == "certified" and c.verify()
         print(f"{n:>5} {args.cond:>6.0e} {tc:>16.3f} {te:>14.3f} {tc / te:>6.2f}   "
               f"{c.verdict.value}{'' if ok else ' (NOT VERIFIED)'} by {c.solver.get('name')}", flush=True)
 

@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from ...systems import StateSpaceData, symmetrize
 from ..numerics.analysis import _EPS, _setup
@@ -145,7 +146,7 @@ def _exact_strict_check(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarr
 def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: bool = True,
                           null_dim: int | None = None, rtol: float = 0.0, eq_rtol: float = 1e-9,
                           pr_rtol: float = 1e-7, feedthrough_tol: float = 1e-12,
-                          exact_max_size: int = 24) -> KYPCheck:
+                          exact_max_size: int = 24, diagnostics: bool = True) -> KYPCheck:
     """Independent numpy check of a KYP certificate ``P`` (see the module docstring).
 
     Parameters
@@ -182,6 +183,11 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
         ``D + D'`` is zero or definite, definiteness is decided exactly in
         rational arithmetic if ``n + m <= exact_max_size`` (default 24);
         ``margins["exact"]`` is then True.
+    diagnostics : bool
+        Compute the margins that are reported but decide nothing
+        (``P_min_eig_rel``, ``lyapunov_min_eig_rel``,
+        ``kyp_block_min_eig_rel``; default True). False gives the same
+        ``ok`` and ``failures`` at two symmetric eigenvalue problems less.
 
     Returns
     -------
@@ -218,12 +224,13 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
     _check_feedthrough(t, D, split, strict, rtol, pr_rtol, static=(n == 0))
     if n == 0:
         return t.result()
-    checked = _checked_P(t, P, n, rtol)
+    checked = _checked_P(t, P, n, rtol, diagnostics)
     if isinstance(checked, KYPCheck):
         return checked
     Ps, nP, Pm = checked
     blocks = _KYPBlocks.build(A, B, C, D, Ps, split)
-    t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
+    if diagnostics:
+        t.margins["lyapunov_min_eig_rel"] = blocks.lyapunov_margin(A, nP)
     if k:
         _check_equality(t, blocks, B, C, split.W2, eq_rtol)
     else:
@@ -232,7 +239,7 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
         _check_strict_kyp(t, blocks, B, split, rtol)
     else:
         _check_nonstrict_kyp(t, blocks, B, split, pr_rtol)
-    if np.any(D != 0):
+    if diagnostics and np.any(D != 0):
         t.margins["kyp_block_min_eig_rel"] = blocks.full_block_margin(B, C, D)
     if (strict and t.fails and len(t.fails) == len(t.floor_only) and n + m <= exact_max_size
             and k in (0, m) and np.array_equal(Pm, Pm.T)):
@@ -288,7 +295,8 @@ def _check_feedthrough(t: _Tally, D: np.ndarray, split: Any, strict: bool, rtol:
     t.margins["feedthrough_min_eig_rel"] = float(lamR[0] / max(nR, 1e-300)) if m else 0.0
 
 
-def _checked_P(t: _Tally, P: Any, n: int, rtol: float) -> KYPCheck | tuple[np.ndarray, float, np.ndarray]:
+def _checked_P(t: _Tally, P: Any, n: int, rtol: float, diagnostics: bool = True
+               ) -> KYPCheck | tuple[np.ndarray, float, np.ndarray]:
     """``P`` finite, ``n x n`` and symmetric, then :func:`_check_P_definite`.
 
     Returns ``(P_sym, ||P||, P_as_given)`` (the unsymmetrised array is what the exact rational checks
@@ -300,15 +308,17 @@ def _checked_P(t: _Tally, P: Any, n: int, rtol: float) -> KYPCheck | tuple[np.nd
     if np.linalg.norm(Pm - Pm.T) > 1e-10 * max(float(np.linalg.norm(Pm)), 1e-300):
         t.fails.append("P is not symmetric")
     Ps = symmetrize(Pm)
-    return Ps, _check_P_definite(t, Ps, rtol), Pm
+    return Ps, _check_P_definite(t, Ps, rtol, diagnostics), Pm
 
 
-def _check_P_definite(t: _Tally, Ps: np.ndarray, rtol: float) -> float:
-    """``P > 0`` after the Jacobi scaling, beyond the rounding floor; returns ``||P||``."""
+def _check_P_definite(t: _Tally, Ps: np.ndarray, rtol: float, diagnostics: bool = True) -> float:
+    """``P > 0`` after the Jacobi scaling, beyond the rounding floor; returns ``||P||`` (NaN without diagnostics)."""
     lamP, nPh, floorP = _jacobi_min_eig(Ps, np.abs(Ps))
-    eP = np.linalg.eigvalsh(Ps)
-    nP = float(np.max(np.abs(eP)))
-    t.margins["P_min_eig_rel"] = float(eP[0] / max(nP, 1e-300))
+    nP = float("nan")
+    if diagnostics:                       # the unscaled margin is reported, never decided on
+        eP = np.linalg.eigvalsh(Ps)
+        nP = float(np.max(np.abs(eP)))
+        t.margins["P_min_eig_rel"] = float(eP[0] / max(nP, 1e-300))
     t.margins["P_min_eig_scaled"] = float(lamP / nPh)
     t.definite(lamP, nPh, floorP, rtol, f"P is not positive definite (scaled lambda_min = {lamP:.3g})")
     return nP
@@ -334,8 +344,9 @@ class _KYPBlocks:
         absP, absA = np.abs(Ps), np.abs(A)
         dP = np.diag(Ps)
         sP = 1.0 / np.sqrt(dP) if np.all(dP > 0) else np.ones(n)
-        L = symmetrize(Ps @ A + A.T @ Ps)
-        magL = absP @ absA + absA.T @ absP
+        PA, aPA = _times_sparse(Ps, A), _times_sparse(absP, absA)
+        L = symmetrize(PA + PA.T)             # P A + A' P (P symmetric)
+        magL = aPA + aPA.T
         E = Ps @ B - C.T
         W1 = split.W1
         E1 = E @ W1
@@ -356,6 +367,18 @@ class _KYPBlocks:
         magE = np.abs(self.Ps) @ np.abs(B) + np.abs(C.T)
         magF = np.block([[self.magL, magE], [magE.T, np.abs(R)]])
         return float(np.linalg.eigvalsh(-Mfull)[0] / max(_norm_bound(magF), 1e-300))
+
+
+def _times_sparse(M: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``M @ A``; by a sparse product when ``A`` is mostly zeros (a block-diagonal modal ``A``: ``O(n^2)``).
+
+    The zero entries of ``A`` add exact zeros to each sum, so both ways form
+    the same products and differ only in the order of the nonzero terms.
+    """
+    n = A.shape[0]
+    if n >= 200 and np.count_nonzero(A) <= 0.02 * n * n:
+        return np.asarray((sp.csr_matrix(A).T @ M.T).T)
+    return M @ A
 
 
 def _check_equality(t: _Tally, b: _KYPBlocks, B: np.ndarray, C: np.ndarray, W2: np.ndarray, eq_rtol: float) -> None:
@@ -521,7 +544,7 @@ def _kyp_kwargs(strict: bool, null_dim: int, tolerances: Mapping[str, float]) ->
 
 
 def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapping[str, float],
-              system: StateSpaceData, null_dim: int) -> dict[str, Any]:
+              system: StateSpaceData, null_dim: int, Ti: np.ndarray | None = None) -> dict[str, Any]:
     """Does the certificate survive the perturbation that makes the working realization exactly similar?
 
     The given system is exactly similar to ``(A_w + F_A, B_w + F_B, C_w + F_C, D)``
@@ -534,24 +557,24 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     """
     aT = np.abs(T)
     A, B, C = system.A, system.B, system.C
-    fA = res["A"] * float(np.linalg.norm(np.abs(A) @ aT + aT @ np.abs(working.A)))
+    fA = res["A"] * float(np.linalg.norm(np.abs(A) @ aT + _times_sparse(aT, np.abs(working.A))))
     fB = res["B"] * float(np.linalg.norm(aT @ np.abs(working.B) + np.abs(B)))
     fC = res["C"] * float(np.linalg.norm(np.abs(C) @ aT + np.abs(working.C)))
     try:
-        nTi = norm_bound(np.linalg.inv(T))
+        nTi = norm_bound(np.linalg.inv(T) if Ti is None else Ti)
     except np.linalg.LinAlgError:
         return {"certificate_transfers": False}
     nP = norm_bound(P_w)
     move = 2.0 * nP * nTi * fA + 2.0 * (nP * nTi * fB + fC)
     split = feedthrough_split(working.D, null_dim)
     E1 = (P_w @ working.B - working.C.T) @ split.W1
-    L = symmetrize(P_w @ working.A + working.A.T @ P_w)
+    L = symmetrize(_times_sparse(P_w, working.A) + _times_sparse(P_w.T, working.A).T)
     R1 = symmetrize(split.W1.T @ (working.D + working.D.T) @ split.W1)
     margin = float(np.linalg.eigvalsh(-np.block([[L, E1], [E1.T, -R1]]))[0])
     return {"certificate_transfers": bool(margin > move), "transfer_margin": margin, "transfer_perturbation": move}
 
 
-def _consistency(P: np.ndarray, Pw: np.ndarray, T: np.ndarray) -> tuple[float, float]:
+def _consistency(P: np.ndarray, Pw: np.ndarray, T: np.ndarray, Ti: np.ndarray | None = None) -> tuple[float, float]:
     """``||S (P - T^-T P_w T^-1) S||`` with ``S = diag(P)^-1/2``, and the limit ``1e-8 + 100 eps cond(T)``.
 
     The Jacobi scaling makes the comparison relative entry by entry (``P`` is
@@ -569,12 +592,12 @@ def _consistency(P: np.ndarray, Pw: np.ndarray, T: np.ndarray) -> tuple[float, f
         return np.inf, 0.0
     s = 1.0 / np.sqrt(d)
     res = norm_bound(s[:, None] * (P - Pm) * s[None, :])
-    cond = float(np.linalg.norm(T) * np.linalg.norm(sla.lu_solve(lu, np.eye(T.shape[0]))))
+    cond = float(np.linalg.norm(T) * np.linalg.norm(sla.lu_solve(lu, np.eye(T.shape[0])) if Ti is None else Ti))
     return res, 1e-8 + 100.0 * EPS * cond
 
 
 def cb_uncertainty(system: StateSpaceData, working: StateSpaceData | None, T: Any, null_dim: int,
-                   residuals: Mapping[str, float] | None = None) -> float:
+                   residuals: Mapping[str, float] | None = None, Ti: Any = None) -> float:
     """The asymmetry of ``C2 B2`` (null space of ``D + D'``) that the data cannot resolve, absolute.
 
     The rounding bound of ``C2 B2`` in the given coordinates
@@ -588,7 +611,7 @@ def cb_uncertainty(system: StateSpaceData, working: StateSpaceData | None, T: An
     in the working coordinates only to that level, and no ``P`` satisfies
     ``P B2 = C2'`` better than this asymmetry over ``||B2|| ||C2||``.
     ``residuals``: :func:`similarity_residuals` of ``(system, working, T)``
-    when already computed.
+    when already computed; ``Ti``: ``T^-1`` when already computed.
 
     Examples
     --------
@@ -607,7 +630,7 @@ def cb_uncertainty(system: StateSpaceData, working: StateSpaceData | None, T: An
     W2 = split.W2
     res = similarity_residuals(system, working, T) if residuals is None else residuals
     try:
-        nTi = float(np.linalg.norm(np.linalg.inv(T)))
+        nTi = float(np.linalg.norm(np.linalg.inv(T) if Ti is None else np.asarray(Ti, dtype=float)))
     except np.linalg.LinAlgError:
         return np.inf
     aT = np.abs(T)
@@ -617,7 +640,7 @@ def cb_uncertainty(system: StateSpaceData, working: StateSpaceData | None, T: An
 
 
 def _equality_rtol(system: StateSpaceData, working: StateSpaceData | None, T: Any, null_dim: int,
-                   residuals: Mapping[str, float] | None = None) -> float:
+                   residuals: Mapping[str, float] | None = None, Ti: Any = None) -> float:
     """:data:`~lmispr.certify.numerics.decisions.DECISION_FACTOR` times :func:`cb_uncertainty` over ``||B2|| ||C2||``."""
     if not null_dim:
         return 0.0
@@ -625,7 +648,7 @@ def _equality_rtol(system: StateSpaceData, working: StateSpaceData | None, T: An
     W2 = feedthrough_split(system.D, null_dim).W2
     nb = float(np.linalg.norm(W.B @ W2, 2))
     nc = float(np.linalg.norm(W2.T @ W.C, 2))
-    return DECISION_FACTOR * cb_uncertainty(system, working, T, null_dim, residuals) / max(nb * nc, 1e-300)
+    return DECISION_FACTOR * cb_uncertainty(system, working, T, null_dim, residuals, Ti) / max(nb * nc, 1e-300)
 
 
 def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: int, tolerances: Mapping[str, float],
@@ -662,7 +685,11 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     T = np.asarray(T, dtype=float)
     fails: list[str] = []
     res = similarity_residuals(system, working, T)
-    data_rtol = _equality_rtol(system, working, T, null_dim, res)
+    try:
+        Ti = np.linalg.inv(T)                  # once, for the norm bounds of the three steps below
+    except np.linalg.LinAlgError:
+        Ti = None
+    data_rtol = _equality_rtol(system, working, T, null_dim, res, Ti)
     kw["eq_rtol"] += data_rtol
     lim = similarity_tolerance(system.nstates)
     info: dict[str, Any] = {"similarity_residuals": res, "similarity_tolerance": lim, "eq_rtol_data": data_rtol}
@@ -673,17 +700,19 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     Pw = np.asarray(P_working, dtype=float)
     chk_w = check_kyp_certificate(working.A, working.B, working.C, working.D, Pw, **kw)
     fails += [f"working realization: {f}" for f in chk_w.failures]
-    chk_g = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw) if P is not None else None
+    # in the given coordinates only the decision is used (the margins reported are the working realization's)
+    chk_g = (check_kyp_certificate(system.A, system.B, system.C, system.D, P, diagnostics=False, **kw)
+             if P is not None else None)
     info["P_checked_in_given"] = bool(chk_g is not None and chk_g.ok)
     if chk_g is not None and not chk_g.ok:
         info["given_check_failures"] = list(chk_g.failures)
-        cons, lim_c = _consistency(np.asarray(P, dtype=float), Pw, T)
+        cons, lim_c = _consistency(np.asarray(P, dtype=float), Pw, T, Ti)
         info["P_consistency"] = cons
         if not cons <= lim_c:
             fails.append(f"P is not T^-T P_working T^-1 (Jacobi-scaled residual {cons:.3g} > {lim_c:.3g})")
     elif chk_g is None:
         fails.append("no certificate P for the given coordinates")
     if strict and not fails:
-        info.update(_transfer(working, T, Pw, res, system, null_dim))
+        info.update(_transfer(working, T, Pw, res, system, null_dim, Ti))
     info["failures"] = fails
     return not fails, dict(chk_w.margins), info

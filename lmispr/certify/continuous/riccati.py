@@ -70,8 +70,6 @@ def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) 
         X = symmetrize(sla.lu_solve(lu, U2.T, trans=1).T)             # X = U2 U1^-1
     except (np.linalg.LinAlgError, ValueError) as exc:
         return None, f"stable subspace: {exc}"
-    H = an.ham
-    G = -H[:N, N:]
     # F_cl = F - G X = U1 T11 U1^-1 (T11: the stable block of the ordered Schur form), so
     # F_cl' Delta + Delta F_cl = -I is T11' Y + Y T11 = -U1' U1 with Delta = U1^-T Y U1^-1:
     # a quasi-triangular Sylvester solve, no second Schur decomposition
@@ -81,18 +79,24 @@ def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) 
     if not np.all(np.isfinite(Delta)) or np.any(np.diag(Delta) <= 0):
         return None, "the Riccati closed loop is not Hurwitz"
     P0 = -X
-    NG = symmetrize(Delta @ G @ Delta)
+    Ar, Br, Cr, Dr = red.A_r, red.B_r, red.C_r, red.D_r
+    Rr = Dr + Dr.T
+    # Delta G Delta with G = B_r R_r^-1 B_r' (the Hamiltonian's G), from the n x m factor
+    DB = Delta @ Br
+    NG = symmetrize(DB @ np.linalg.solve(Rr, DB.T))
     nN = float(np.linalg.norm(NG))
     nD = max(float(np.linalg.norm(Delta)), 1e-300)
     base = 1.0 / nN if nN > 0 else max(float(np.linalg.norm(P0)), 1.0) / nD
     # choose delta by the margin of the reduced KYP matrix (congruent to the full one)
-    Ar, Br, Cr, Dr = red.A_r, red.B_r, red.C_r, red.D_r
-    Rr = Dr + Dr.T
+    P0A, DA = P0 @ Ar, Delta @ Ar
+    P0B = P0 @ Br - Cr.T
     best, best_m = None, -np.inf
     for theta in (0.5, 0.15, 0.03):
-        Pr = P0 + (theta * base) * Delta
-        E = Pr @ Br - Cr.T
-        Mr = np.block([[symmetrize(Pr @ Ar + Ar.T @ Pr), E], [E.T, -Rr]])
+        d = theta * base
+        Pr = P0 + d * Delta
+        E = P0B + d * DB
+        L = P0A + d * DA
+        Mr = np.block([[symmetrize(L + L.T), E], [E.T, -Rr]])
         lam = np.linalg.eigvalsh(-Mr)
         mm = float(lam[0] / max(float(np.max(np.abs(lam))), 1e-300))
         if mm > best_m:
