@@ -111,7 +111,7 @@ def _eigenvectors(A, B, C, Rs, blocks, lam):
     n, m = B.shape
     x1 = np.empty((lam.size, n), dtype=complex)
     x2 = np.empty((lam.size, n), dtype=complex)
-    step = max(1, _BATCH_ENTRIES // max(n * m, 1))
+    step = max(1, _BATCH_ENTRIES // max(n * (m + 4), 1))     # resolvents, 2 x 2 systems and right-hand sides
     for j0 in range(0, lam.size, step):
         ll = lam[j0:j0 + step]
         Y1 = _resolvents(A, blocks, ll, B, 1.0)
