@@ -299,6 +299,33 @@ def _parallel(T: np.ndarray, b1: tuple[int, int], b2: tuple[int, int], tol: floa
     return cos > np.sqrt(max(1.0 - tol * tol, 0.0))
 
 
+def _parallel_pairs(T: np.ndarray, blocks: list[tuple[int, int]], b1: np.ndarray, b2: np.ndarray,
+                    tol: float = 1e-3) -> np.ndarray:
+    """:func:`_parallel` for many pairs of blocks at once (one batched QR per block size, chunked products)."""
+    n = T.shape[0]
+    used = np.unique(np.concatenate([b1, b2]))
+    kmax = max(blocks[int(b)][1] for b in used)
+    Q = np.zeros((used.size, n, kmax))
+    for k in {blocks[int(b)][1] for b in used}:
+        sel = np.array([i for i, b in enumerate(used) if blocks[int(b)][1] == k])
+        cols = np.array([blocks[int(used[i])][0] for i in sel])[:, None] + np.arange(k)[None, :]
+        Q[sel, :, :k] = np.linalg.qr(np.transpose(T[:, cols], (1, 0, 2)))[0]
+    pos = np.searchsorted(used, np.arange(len(blocks)))
+    p1, p2 = pos[b1], pos[b2]
+    lim = np.sqrt(max(1.0 - tol * tol, 0.0))
+    if (used.size * kmax) ** 2 <= 25_000_000:            # all products at once: one Gram matrix (<= 200 MB)
+        Qf = np.transpose(Q, (1, 0, 2)).reshape(n, -1)
+        G = (Qf.T @ Qf).reshape(used.size, kmax, used.size, kmax)
+        M = G[p1[:, None, None], np.arange(kmax)[None, :, None], p2[:, None, None], np.arange(kmax)[None, None, :]]
+        return np.linalg.svd(M, compute_uv=False)[:, 0] > lim
+    out = np.empty(b1.size, dtype=bool)
+    step = max(1, 2_000_000 // (n * kmax))
+    for s0 in range(0, b1.size, step):
+        M = np.einsum("pnk,pnl->pkl", Q[p1[s0:s0 + step]], Q[p2[s0:s0 + step]])
+        out[s0:s0 + step] = np.linalg.svd(M, compute_uv=False)[:, 0] > lim
+    return out
+
+
 def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]],
               T: np.ndarray | None = None) -> list[list[int]]:
     """Groups of blocks whose eigenvalues are not resolvably distinct, by union-find.
@@ -328,12 +355,12 @@ def _clusters(lam: np.ndarray, bounds: np.ndarray, blocks: list[tuple[int, int]]
     lim = np.maximum(10.0 * (bounds[:, None] + bounds[None, :]), 10.0 * EPS ** (1.0 / 3.0) * size)
     close = gap <= lim
     if T is not None:
-        near = np.triu((gap <= 0.05 * size) & ~close, 1)
-        bases: dict[tuple[int, int], np.ndarray] = {}
-        for i, j in zip(*np.nonzero(near)):
-            bi, bj = int(owner[i]), int(owner[j])
-            if bi != bj and _parallel(T, blocks[bi], blocks[bj], bases=bases):
-                close[i, j] = True
+        ii, jj = np.nonzero(np.triu((gap <= 0.05 * size) & ~close, 1))
+        keep = owner[ii] != owner[jj]
+        ii, jj = ii[keep], jj[keep]
+        if ii.size:
+            par = _parallel_pairs(T, blocks, owner[ii], owner[jj])
+            close[ii[par], jj[par]] = True
     for i, j in zip(*np.nonzero(np.triu(close, 1))):
         a, b = find(int(owner[i])), find(int(owner[j]))
         if a != b:
