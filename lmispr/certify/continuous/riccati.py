@@ -2,7 +2,9 @@
 
 ``P_r`` is built without semidefinite programming: the stabilizing solution
 ``X`` of the Riccati equation ``X F + F' X - X G X - C_r' R_r^-1 C_r = 0``
-(from the ordered real Schur form of the Hamiltonian) gives ``P_0 = -X``,
+(from the ordered real Schur form of the Hamiltonian or, for a modal working
+realization of at least :data:`~lmispr.certify.continuous.subspace.EIGENVECTOR_MIN_STATES`
+states, from its eigenvalues, see :mod:`lmispr.certify.continuous.subspace`) gives ``P_0 = -X``,
 which makes the Schur complement of the KYP matrix zero; then
 ``P_r = P_0 + delta Delta`` with ``F_cl' Delta + Delta F_cl = -I``
 (``F_cl = F - G X`` Hurwitz) makes it ``-delta I + delta^2 Delta G Delta``,
@@ -70,7 +72,7 @@ def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) 
         X = symmetrize(sla.lu_solve(lu, U2.T, trans=1).T)             # X = U2 U1^-1
     except (np.linalg.LinAlgError, ValueError) as exc:
         return None, f"stable subspace: {exc}"
-    # F_cl = F - G X = U1 T11 U1^-1 (T11: the stable block of the ordered Schur form), so
+    # F_cl = F - G X = U1 T11 U1^-1 (T11: the stable block of the ordered Schur form, or block diagonal), so
     # F_cl' Delta + Delta F_cl = -I is T11' Y + Y T11 = -U1' U1 with Delta = U1^-T Y U1^-1:
     # a quasi-triangular Sylvester solve, no second Schur decomposition
     Delta = _closed_loop_lyapunov(T[:N, :N], lu, U1)
