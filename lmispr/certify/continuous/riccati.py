@@ -14,6 +14,7 @@ negative definite for ``0 < delta < 1 / ||Delta G Delta||``.
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -65,7 +66,9 @@ def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) 
         return None, f"the Hamiltonian has {sdim} stable eigenvalues, expected {N}"
     U1, U2 = Z[:N, :N], Z[N:, :N]
     try:
-        lu = sla.lu_factor(U1)
+        with warnings.catch_warnings():       # a singular U1 is reported by the condition estimate below
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            lu = sla.lu_factor(U1)
         rcond = float(sla.lapack.dgecon(lu[0], float(np.abs(U1).sum(axis=0).max()), norm="1")[0])
         if not rcond > 1e-12:
             return None, f"ill-conditioned stable subspace (1-norm condition estimate {1.0 / max(rcond, 1e-300):.3g})"
