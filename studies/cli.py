@@ -208,6 +208,10 @@ def _design_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     d.add_argument("--timeout", type=_timeout, default=0.0, metavar="SECONDS",
                    help="wall-time limit of the design (default 0: none)")
     d.add_argument("--no-reference", action="store_true", help="skip the H2-optimal reference (no J2/J2_H2)")
+    d.add_argument("--static-correction", choices=("auto", "on", "off"), default=None,
+                   help="second-order model files only: append the static correction of the truncated modes to "
+                   "the modal design model (default auto: when the truncated modes carry more than 1%% of the "
+                   "static compliance at the actuators)")
     return d
 
 
@@ -365,6 +369,9 @@ def _cmd_design(args: argparse.Namespace) -> int:
         fe = _second_order_design(args)
         if fe is not None:
             return fe
+        if getattr(args, "static_correction", None) is not None:
+            raise ValueError(f"--static-correction applies to second-order model files (M, D, K, B) only, not "
+                             f"to {args.plant}")
         return design_one(args.plant, args.method, args.out, dict(args.options), quick=args.quick, seed=args.seed,
                           timeout=args.timeout or None, reference=not args.no_reference)
     except (OSError, ValueError, KeyError, TypeError, Unavailable) as exc:
@@ -386,8 +393,9 @@ def _second_order_design(args: argparse.Namespace) -> int | None:
 
     if not is_second_order_path(args.plant):
         return None
+    sc = {None: "auto", "auto": "auto", "on": True, "off": False}[getattr(args, "static_correction", None)]
     return design_second_order_file(args.plant, args.method, args.out, dict(args.options), quick=args.quick,
-                                    seed=args.seed)
+                                    seed=args.seed, static_correction=sc)
 
 
 def _cmd_list() -> int:

@@ -80,11 +80,14 @@ def certify_second_order_file(path: str | os.PathLike[str], *, strict: bool = Tr
 
 def design_second_order_file(path: str | os.PathLike[str], method: str, out: str | os.PathLike[str],
                              options: Mapping[str, Any] | None = None, *, quick: bool = False, seed: int = 0,
-                             stream: TextIO | None = None) -> int:
+                             stream: TextIO | None = None, static_correction: bool | str = "auto") -> int:
     """``lmispr design model.mat --method M``: design on the modal model, verify on the full model.
 
     Returns the exit code (0 when the controller is certified SPR and the
     loop certified stable, 3 otherwise; 4 when the method failed).
+    ``static_correction`` (``--static-correction auto|on|off``) is passed to
+    :func:`lmispr.design.fe.design_second_order`; the file records whether it
+    was used (``static_correction``) and the design model's DOFs.
     """
     from lmispr.design.fe import design_second_order
     from lmispr.io import jsonable, save_controller
@@ -113,7 +116,8 @@ def design_second_order_file(path: str | os.PathLike[str], method: str, out: str
     fn = spec.resolve()
     kwargs = {**dict(spec.kwargs), "quick": bool(quick), "seed": int(seed)}
     try:
-        d = design_second_order(model, lambda plant, **kw: fn(plant, **kw), n_modes=n_modes, options=kwargs)
+        d = design_second_order(model, lambda plant, **kw: fn(plant, **kw), n_modes=n_modes, options=kwargs,
+                                static_correction=static_correction)
     except (ValueError, RuntimeError, ArithmeticError) as exc:
         if type(exc).__name__ == "NotApplicable":
             raise BadDesignInput(f"method {method} does not apply to {p}: {exc}") from None
@@ -125,10 +129,14 @@ def design_second_order_file(path: str | os.PathLike[str], method: str, out: str
            "Ac": r.Ac.tolist(), "Bc": r.Bc.tolist(), "Cc": r.Cc.tolist(),
            "Kp": None if r.Kp is None else r.Kp.tolist(), "J2": j2.J2 if j2 is not None else math.inf,
            "J2_design_model": d.J2_design, "J2_full_error": j2.error if j2 is not None else None,
-           "n_modes": n_modes, "order": int(r.order), "verdict": d.verdict,
+           "n_modes": n_modes, "static_correction": bool(d.design_plant.metadata.get("static_correction", False)),
+           "static_correction_reason": d.design_plant.metadata.get("static_correction_reason"),
+           "design_dof": int(d.design_plant.n // 2), "order": int(r.order), "verdict": d.verdict,
            "controller_verdict": r.verdict, "loop": jsonable(d.loop.to_dict()), "seconds": dict(d.seconds)}
     written = save_controller(out, rec) if out.suffix.lower() == ".mat" else _write_json(out, rec)
-    print(f"{model.name} / {method} on {n_modes} modes: controller order {r.order}, SPR {r.verdict}; loop "
+    n_st = d.design_plant.n // 2 - n_modes
+    sc_txt = f" + {n_st} static vectors" if d.design_plant.metadata.get("static_correction") else ""
+    print(f"{model.name} / {method} on {n_modes} modes{sc_txt}: controller order {r.order}, SPR {r.verdict}; loop "
           f"{d.loop.verdict.value} ({d.loop.reason}); J2 design model {d.J2_design:.6g}, full model "
           + (f"{j2.J2:.6g} +- {j2.error:.2g} ({j2.evaluations} sparse solves)" if j2 is not None else "n/a")
           + f"; {d.seconds['total']:.3g} s", file=stream)

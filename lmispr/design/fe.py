@@ -58,7 +58,7 @@ from ..plants.second_order import SecondOrderModel
 from ..plants.structure_plant import StructureWeights, from_second_order
 
 __all__ = ["FullModelH2", "SecondOrderDesign", "closed_loop_response", "dense_reference_h2", "design_second_order",
-           "full_model_h2", "BANDED_MAX"]
+           "full_model_h2", "split_h2", "static_correction_rule", "BANDED_MAX", "STATIC_AUTO_FRACTION"]
 
 #: The sparse solves use a banded LU (LAPACK ``gbsv``) after a reverse Cuthill-McKee ordering when the
 #: half-bandwidth is at most this; else a sparse LU (SuperLU).
@@ -86,6 +86,9 @@ class FullModelH2:
     lower : float or None
         ADI only: a lower bound of ``J2`` in exact arithmetic (both Gramian iterates are below the
         Gramians).
+    sequence : tuple of (int, float)
+        ``(k, J2 of the loop on the k-mode model)``: each level of ``_modal_sequence_h2`` (``"modal"``), or
+        ``((k, J_k),)`` for :func:`split_h2` (``"split"``).
     """
 
     J2: float
@@ -95,6 +98,7 @@ class FullModelH2:
     message: str = ""
     method: str = "quadrature"
     lower: float | None = None
+    sequence: tuple = ()
 
 
 def _controller_response(Ac: np.ndarray, Bc: np.ndarray, Cc: np.ndarray, w: float) -> np.ndarray:
@@ -252,15 +256,214 @@ def full_model_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
     return _quadrature_h2(model, controller, Kp=Kp, weights=weights, n_break=n_break, epsrel=epsrel, limit=limit)
 
 
+def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None, weights: StructureWeights | None = None,
+             k0: int = 32, levels: int = 3, static_correction: bool = True, ratio_max: float = 0.7) -> FullModelH2:
+    """``J2`` of the full loop from modal models of ``k0, 2 k0, 4 k0, ...`` modes, with an extrapolated tail.
+
+    **Not a public route**: measured, its stated error did not cover the
+    error on the 936-DOF plate (sequence 0.27777, 0.28106, 0.281063 for 8, 16,
+    32 modes, "converged" with a stated error 5e-9, dense ``J2`` 0.27254: a
+    cluster of modes beyond 32 that the loop excites). It is kept for the
+    benchmark's comparison; :func:`split_h2` is the route with a stated error.
+
+    One shift-invert ``eigsh`` for the largest ``k`` and one sparse LU of
+    ``K`` for ``K^-1 B``; each level is the model of the lowest ``k`` modes
+    plus the static correction of the rest
+    (:func:`lmispr.plants.structure_plant.static_augmented_model`; the plain
+    ``k`` modes when ``static_correction=False`` or ``K`` is singular), and its
+    loop ``J2_k`` is a dense Lyapunov equation in scaled modal coordinates
+    (``O((2k)^3)``, independent of ``N``).
+
+    The stated error is an **estimate, not a bound**. From the last three
+    levels, ``d1 = J_2k - J_k`` and ``d2 = J_4k - J_2k``: when they have the
+    same sign and ``r = d2 / d1 <= ratio_max``, the sequence is taken to
+    converge geometrically in the level (``J_k = J + c k^-p``, ``r = 2^-p``,
+    which holds exactly for that law), so the truncated tail is ``t = d2 r /
+    (1 - r)``; the value is ``J_4k + t`` and the stated error ``|t|`` (the
+    interval spans the unextrapolated ``J_4k``). Otherwise the sequence is
+    not in its asymptotic regime: the value is ``J_4k`` and the error
+    ``inf`` (increase ``k0`` or ``levels``). No property of the modes beyond
+    ``4 k0`` is assumed except this law, so a slowly growing tail (a
+    cluster of modes that the loop excites just beyond the last level) is
+    not covered. Measured against the dense ``J2`` and ADI in
+    ``docs/guide/fe-scale.md``.
+
+    Parameters
+    ----------
+    model : SecondOrderModel
+    controller : (Ac, Bc, Cc)
+    Kp : float or array, optional
+    weights : StructureWeights, optional
+    k0 : int
+        Modes of the first level (default 32).
+    levels : int
+        At least 3 (default 3): ``k0 2^i``, ``i < levels``.
+    static_correction : bool
+        Append the static correction of the truncated modes at each level (default True; ignored with a
+        ``Kp``, i.e. rigid-body modes and a singular ``K``).
+    ratio_max : float
+        The largest ``r`` accepted as asymptotic (default 0.7).
+
+    Examples
+    --------
+    >>> from lmispr.plants import fe_beam
+    >>> m = fe_beam(150); G = ([[-5.0]], [[1.0]], [[5.0]])
+    >>> d = dense_reference_h2(m, G)
+    >>> r = _modal_sequence_h2(m, G, k0=16)
+    >>> r.method, [k for k, _ in r.sequence], bool(abs(r.J2 - d) <= r.error), bool(r.error < 1e-3 * d)
+    ('modal', [16, 32, 64], True, True)
+    """
+    from ..plants.structure_plant import modal_model, static_augmented_model
+
+    t0 = time.perf_counter()
+    for nm, v, lo in (("k0", k0, 1), ("levels", levels, 3)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"{nm} must be an integer >= {lo}, found {v!r}")
+    if not 0 < ratio_max < 1:
+        raise ValueError(f"ratio_max must be in (0, 1), found {ratio_max!r}")
+    m = model.n_inputs
+    ks = [int(k0) * 2 ** i for i in range(int(levels))]
+    if ks[-1] + m >= model.n_dof:
+        raise ValueError(f"_modal_sequence_h2: the largest level k = {ks[-1]} (+ {m} static vectors) must be below N = "
+                         f"{model.n_dof} DOF; use dense_reference_h2 or a smaller k0")
+    mm = modal_model(model, ks[-1], static_correction=False)
+    lam = mm.frequencies ** 2
+    use_static = bool(static_correction) and Kp is None and lam[0] > 0      # Kp: rigid modes, K singular
+    X = splu(model.sparse("K").tocsc()).solve(model.dense("B")) if use_static else None
+    Dfull = model.sparse("D")
+    seq = []
+    for k in ks:
+        if use_static:
+            red = static_augmented_model(model, k, modal=mm, static_solution=X).model
+        else:
+            Phi = mm.Phi[:, :k]
+            Dm = Phi.T @ (Dfull @ Phi)
+            red = SecondOrderModel(np.eye(k), 0.5 * (Dm + Dm.T), np.diag(lam[:k]), Phi.T @ model.dense("B"),
+                                   Cq=None if model.Cq is None else model.sparse("Cq") @ Phi,
+                                   Cv=model.sparse("Cv") @ Phi, Dff=model.Dff, sym_rtol=1e-8, check_definite=False)
+        seq.append((k, _scaled_modal_h2(red, controller, Kp, weights)))
+    (_, j1), (_, j2), (_, j3) = seq[-3:]
+    d1, d2 = j2 - j1, j3 - j2
+    if not all(map(math.isfinite, (j1, j2, j3))):
+        J2, err, msg = j3, math.inf, "the loop is unstable on a modal level"
+    elif d2 == 0.0:
+        J2, err, msg = j3, 0.0, "the last two levels agree exactly"
+    elif d1 * d2 > 0 and abs(d2) <= ratio_max * abs(d1):
+        r = d2 / d1
+        tail = d2 * r / (1.0 - r)
+        J2, err, msg = j3 + tail, abs(tail), f"geometric tail, ratio {r:.3g}"
+    else:
+        J2, err = j3, math.inf
+        msg = (f"not asymptotic (d1 = {d1:.3g}, d2 = {d2:.3g}): increase k0 or levels")
+    err += 4 * np.finfo(float).eps * abs(J2) * max(ks[-1], 1)
+    msg = f"modal: levels {ks}, static correction {'on' if use_static else 'off'}, {msg}"
+    return FullModelH2(float(J2), float(err), len(ks), time.perf_counter() - t0, msg, method="modal",
+                       sequence=tuple((int(k), float(v)) for k, v in seq))
+
+
+def split_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None, weights: StructureWeights | None = None,
+             k: int = 32, rtol: float = 1e-3, n_extra: int = 8, epsrel: float = 1e-3, limit: int = 2000,
+             static_correction: bool = True) -> FullModelH2:
+    """``J2`` of the full loop by the modal split: the low modes exactly, the remainder by a coarse quadrature.
+
+    ``J2^2 = J_k^2 + (1/pi) int_0^inf (||T(j w)||^2 - ||T_k(j w)||^2) dw``,
+    where ``T_k`` and ``J_k`` are the loop on the ``k``-mode model with the
+    static correction of the rest
+    (:func:`lmispr.plants.structure_plant.static_augmented_model`; ``J_k`` by
+    a dense Lyapunov equation in scaled modal coordinates, exact to
+    rounding) and ``T`` is the full loop (one sparse LU per frequency, as in
+    :func:`full_model_h2`'s quadrature). The difference is small where the
+    modal model is accurate (the resonant band) and is the whole response
+    beyond it (the stiff modes and the Rayleigh plateau), so it is
+    integrated to the **absolute** tolerance ``rtol J_k^2`` (split over the
+    intervals) instead of to a relative tolerance of the peaks: far fewer
+    sparse solves. The stated error is the quadrature's estimate of the
+    remainder plus 10 % of the tail beyond ``w_top``, mapped to ``J2``: an
+    estimate, not an enclosure (Gauss-Kronrod error estimates are not
+    bounds).
+
+    Parameters
+    ----------
+    model, controller, Kp, weights :
+        As :func:`full_model_h2`.
+    k : int
+        Modes of the split (default 32).
+    rtol : float
+        The remainder's absolute tolerance relative to ``J_k^2`` (default 1e-3, i.e. about 5e-4 in ``J2``).
+    n_extra : int
+        Break points at the ``n_extra`` modes above ``w_k`` (and their midpoints); ``[0, w_k]`` is one
+        adaptive interval, where the difference is small, and the stiff band beyond ``2 w_{k + n_extra}``
+        is one adaptive interval in ``log w``.
+    epsrel, limit :
+        Quadrature options.
+    static_correction : bool
+        Append the static correction (default True; off with a ``Kp``: rigid modes).
+
+    Examples
+    --------
+    >>> from lmispr.plants import fe_beam
+    >>> m = fe_beam(150); G = ([[-5.0]], [[1.0]], [[5.0]])
+    >>> d = dense_reference_h2(m, G)
+    >>> r = split_h2(m, G, k=16)
+    >>> r.method, bool(abs(r.J2 - d) <= r.error), bool(r.error < 1e-3 * d)
+    ('split', True, True)
+    """
+    from ..h2 import closed_loop
+    from ..plants.structure_plant import modal_model, static_augmented_model
+
+    t0 = time.perf_counter()
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k < model.n_dof - model.n_inputs:
+        raise ValueError(f"k must be an integer in 1..{model.n_dof - model.n_inputs - 1}, found {k!r}")
+    if not rtol > 0:
+        raise ValueError(f"rtol must be > 0, found {rtol!r}")
+    kk = int(min(k + max(int(n_extra), 1), model.n_dof - 1))
+    mm = modal_model(model, kk, static_correction=False)
+    lam = mm.frequencies ** 2
+    if static_correction and Kp is None and lam[0] > 0:
+        red = static_augmented_model(model, int(k), modal=mm).model
+    else:
+        Phi = mm.Phi[:, :k]
+        Dm = Phi.T @ (model.sparse("D") @ Phi)
+        red = SecondOrderModel(np.eye(k), 0.5 * (Dm + Dm.T), np.diag(lam[:k]), Phi.T @ model.dense("B"),
+                               Cq=None if model.Cq is None else model.sparse("Cq") @ Phi,
+                               Cv=model.sparse("Cv") @ Phi, Dff=model.Dff, sym_rtol=1e-8, check_definite=False)
+    Jk = _scaled_modal_h2(red, controller, Kp, weights)
+    if not math.isfinite(Jk):
+        raise ArithmeticError("split_h2: the loop on the modal model is unstable: certify the loop first")
+    cl = closed_loop(from_second_order(red, weights), controller, Kp)
+    A, Bz, Cz = cl.Azw, cl.Bzw, cl.Czw
+    I = np.eye(A.shape[0])
+
+    def small(w: float) -> float:
+        return float(np.sum(np.abs(Cz @ np.linalg.solve(1j * w * I - A, Bz)) ** 2))
+
+    q = _quadrature_h2(model, controller, Kp=Kp, weights=weights, n_break=kk, epsrel=epsrel, limit=limit,
+                       subtract=small, base=math.pi * Jk * Jk, atol=rtol * math.pi * Jk * Jk,
+                       modes=mm.frequencies, method="split", low_edge=float(mm.frequencies[k - 1]), log_pieces=1)
+    return FullModelH2(q.J2, q.error, q.evaluations, time.perf_counter() - t0,
+                       f"split: {red.n_dof}-DOF modal model J_k = {Jk:.8g}; remainder {q.message}",
+                       method="split", sequence=((int(k), float(Jk)),))
+
+
 def _quadrature_h2(model: SecondOrderModel, controller: Any, *, Kp: Any, weights: StructureWeights | None,
-                   n_break: int, epsrel: float, limit: int) -> FullModelH2:
+                   n_break: int, epsrel: float, limit: int, subtract: Callable[[float], float] | None = None,
+                   base: float = 0.0, atol: float = 0.0, modes: np.ndarray | None = None,
+                   method: str = "quadrature", low_edge: float = 0.0, log_pieces: int | None = None
+                   ) -> FullModelH2:
+    """The quadrature; with ``subtract``, of ``||T(j w)||^2 - subtract(w)`` to the absolute tolerance ``atol``
+    (split over the intervals), plus ``base`` (the integral of ``subtract``); ``modes``: the lowest modal
+    frequencies when already known; ``low_edge``: ``[0, low_edge]`` is one interval (no break points below
+    it); ``log_pieces``: the stiff band in that many pieces (default one per decade)."""
     from ..certify.structure.witness import lowest_modes
 
     t0 = time.perf_counter()
     Ac, Bc, Cc = (np.atleast_2d(np.asarray(x, dtype=float)) for x in controller)
-    k = int(min(n_break, model.n_dof - 1)) if model.n_dof > 1 else 1
-    lam, _ = lowest_modes(model, k)
-    wm = np.sqrt(np.maximum(lam, 0.0))
+    if modes is None:
+        k = int(min(n_break, model.n_dof - 1)) if model.n_dof > 1 else 1
+        lam, _ = lowest_modes(model, k)
+        wm = np.sqrt(np.maximum(lam, 0.0))
+    else:
+        wm = np.asarray(modes, dtype=float)[:n_break]
     wc = np.abs(np.linalg.eigvals(Ac)) if Ac.size else np.zeros(0)
     pos = wm[wm > 0]
     ws = float(pos[0]) if pos.size else 1.0
@@ -270,14 +473,16 @@ def _quadrature_h2(model: SecondOrderModel, controller: Any, *, Kp: Any, weights
     # beyond every mode AND beyond the damping scale lambda_max(D, M) (where -w^2 M overtakes j w D)
     w_top = 100.0 * max(math.sqrt(max(_lam_max(model), w_b * w_b)), _lam_max(model, "D"))
     brk = np.concatenate([wm, wc, 0.5 * (wm[1:] + wm[:-1]) if wm.size > 1 else np.zeros(0)])
-    brk = np.unique(brk[np.isfinite(brk) & (brk > 0) & (brk < w_b)])
+    brk = np.unique(brk[np.isfinite(brk) & (brk > low_edge) & (brk < w_b)])
+    if low_edge > 0:
+        brk = np.concatenate([[low_edge], brk])
     cache: dict = {}
     count = [0]
 
     def T2(w: float) -> float:
         count[0] += 1
         T = closed_loop_response(model, (Ac, Bc, Cc), w, Kp=Kp, weights=weights, _cache=cache)
-        return float(np.sum(np.abs(T) ** 2))
+        return float(np.sum(np.abs(T) ** 2)) - (subtract(w) if subtract is not None else 0.0)
 
     val, err = 0.0, 0.0
     msg = "ok"
@@ -293,24 +498,25 @@ def _quadrature_h2(model: SecondOrderModel, controller: Any, *, Kp: Any, weights
         err += e
 
     edges = np.concatenate([[0.0], brk, [w_b]])
-    for a, b in zip(edges[:-1], edges[1:]):                     # the resonant band, in w
-        integrate(T2, float(a), float(b))
     lb, lt = math.log(w_b), math.log(w_top)                     # the stiff band, in log w
-    nd = max(int(math.ceil((lt - lb) / math.log(10.0))), 1)
+    nd = max(int(math.ceil((lt - lb) / math.log(10.0))), 1) if log_pieces is None else int(log_pieces)
+    ea = atol / (len(edges) - 1 + nd)
+    for a, b in zip(edges[:-1], edges[1:]):                     # the resonant band, in w
+        integrate(T2, float(a), float(b), ea)
     # each decade to an absolute tolerance of epsrel * (the resonant band's value) / nd as well: the decades
     # of the Rayleigh plateau contribute little, and a relative tolerance of their own value made quad
     # subdivide rounding noise (10^4 DOF did not finish in 900 s)
-    eabs = epsrel * val / nd
+    eabs = max(epsrel * val / nd, ea)
     for i in range(nd):
         integrate(lambda t: T2(math.exp(t)) * math.exp(t), lb + (lt - lb) * i / nd, lb + (lt - lb) * (i + 1) / nd,
                   eabs)
-    tail = T2(w_top) * w_top                                    # ||T||^2 ~ c / w^2 beyond all modes
-    val += tail
+    tail = max(T2(w_top), 0.0) * w_top                          # ||T||^2 ~ c / w^2 beyond all modes
+    val += tail + base
     err += 0.1 * tail
     J2sq = val / math.pi
     J2 = math.sqrt(max(J2sq, 0.0))
     error = (err / math.pi) / (2 * J2) if J2 > 0 else math.inf
-    return FullModelH2(J2, error, count[0], time.perf_counter() - t0, msg, method="quadrature")
+    return FullModelH2(J2, error, count[0], time.perf_counter() - t0, msg, method=method)
 
 
 @dataclass(frozen=True, eq=False)
@@ -353,12 +559,59 @@ class SecondOrderDesign:
                 "verdict": self.verdict, "loop": self.loop.reason, "J2_design": self.J2_design,
                 "J2_full": None if self.J2_full is None else self.J2_full.J2,
                 "J2_full_error": None if self.J2_full is None else self.J2_full.error,
-                "seconds": dict(self.seconds)}
+                "static_correction": bool(self.design_plant.metadata.get("static_correction", False)),
+                "design_dof": int(self.design_plant.n // 2), "seconds": dict(self.seconds)}
+
+
+#: ``static_correction="auto"`` appends the static correction when the truncated modes carry more than this
+#: share of the static compliance at the actuators (:func:`static_correction_rule`).
+STATIC_AUTO_FRACTION = 1e-2
+
+
+def static_correction_rule(model: SecondOrderModel, n_modes: int) -> tuple[bool, float | None, str]:
+    """The ``static_correction="auto"`` decision: ``(use, fraction, reason)``.
+
+    ``fraction = ||B' R B||_2 / ||B' K^-1 B||_2`` (``R = K^-1 - Phi Omega^-2
+    Phi'``, the residual flexibility of the modes beyond ``n_modes``) is the
+    relative DC error of the plain modal model's collocated compliance. The
+    correction is used when ``fraction > STATIC_AUTO_FRACTION`` (1 %, the
+    accuracy target of the full-model ``J2``) and ``K`` is nonsingular. The
+    threshold is not fitted: on the measured plants (``docs/guide/fe-scale.md``,
+    fe-beam and fe-truss at 10^3 DOF, 4 and 8 modes, ``fraction`` 8e-5 to 4e-3)
+    the correction made the design model exact at DC and its closed-loop ``J2``
+    closer to the full model's, but the controllers designed on it had the
+    same full-model ``J2`` within 0.6 % (lower in one case of four) at up to
+    7x the design time, so below 1 % it is not worth its ``m`` extra DOFs.
+
+    Examples
+    --------
+    >>> from lmispr.plants import fe_beam
+    >>> use, frac, _ = static_correction_rule(fe_beam(100), 8)
+    >>> use, round(frac, 6)
+    (False, 7.9e-05)
+    """
+    return _static_decision(model, n_modes)[:3]
+
+
+def _static_decision(model: SecondOrderModel, n_modes: int) -> tuple[bool, float | None, str, Any, Any]:
+    """``(use, fraction, reason, modal, augmented)``: the rule and the two models it computed."""
+    from ..plants.structure_plant import modal_model, static_augmented_model
+
+    mm = modal_model(model, n_modes, static_correction=False)
+    if not mm.frequencies[0] > 0:
+        return False, None, "K is singular (rigid-body modes): no static correction", mm, None
+    try:
+        aug = static_augmented_model(model, n_modes, modal=mm)
+    except (ValueError, RuntimeError) as exc:          # a singular K found by the LU
+        return False, None, f"no static correction: {exc}", mm, None
+    frac = aug.static_fraction
+    use = bool(frac is not None and frac > STATIC_AUTO_FRACTION)
+    return use, frac, f"static fraction {frac:.3g} {'>' if use else '<='} {STATIC_AUTO_FRACTION:g}", mm, aug
 
 
 def design_second_order(model: SecondOrderModel, design: Callable[..., Any], *, n_modes: int = 8,
-                        weights: StructureWeights | None = None, options: Mapping[str, Any] | None = None
-                        ) -> SecondOrderDesign:
+                        weights: StructureWeights | None = None, options: Mapping[str, Any] | None = None,
+                        static_correction: bool | str = "auto") -> SecondOrderDesign:
     """Design with ``design`` on the ``n_modes``-mode model, certify the loop and compute ``J2`` on the full model.
 
     Parameters
@@ -372,6 +625,11 @@ def design_second_order(model: SecondOrderModel, design: Callable[..., Any], *, 
     weights : StructureWeights, optional
     options : dict, optional
         Keyword arguments of ``design`` (``quick``, ``seed``, ...).
+    static_correction : {"auto", True, False}
+        Append the static correction of the truncated modes to the design model as ``m`` Ritz vectors
+        (:func:`lmispr.plants.structure_plant.static_augmented_model`: exact at DC, still the paper's
+        generalized plant form). ``"auto"`` (default) decides by :func:`static_correction_rule`. The loop
+        certificate and the full-model ``J2`` do not depend on it: they use the full model.
 
     Examples
     --------
@@ -386,8 +644,10 @@ def design_second_order(model: SecondOrderModel, design: Callable[..., Any], *, 
     """
     from ..certify.loop import certify_loop
 
+    if static_correction not in ("auto", True, False):
+        raise ValueError(f"static_correction must be 'auto', True or False, found {static_correction!r}")
     t0 = time.perf_counter()
-    plant = _design_plant(model, weights, n_modes)
+    plant = _design_plant(model, weights, n_modes, static_correction)
     t1 = time.perf_counter()
     res = design(plant, **dict(options or {}))
     t2 = time.perf_counter()
@@ -401,8 +661,15 @@ def design_second_order(model: SecondOrderModel, design: Callable[..., Any], *, 
                               "total": t4 - t0})
 
 
-def _design_plant(model: SecondOrderModel, weights: StructureWeights | None, n_modes: int) -> Any:
+def _design_plant(model: SecondOrderModel, weights: StructureWeights | None, n_modes: int,
+                  static_correction: bool | str = False) -> Any:
     """The generalized plant of the ``n_modes``-mode model with every mode shape's sign fixed.
+
+    ``static_correction=True`` appends the static correction of the truncated
+    modes as ``m`` Ritz vectors
+    (:func:`lmispr.plants.structure_plant.static_augmented_model`), so the
+    design model has ``n_modes + m`` DOFs and is exact at DC; ``"auto"``
+    decides by :func:`static_correction_rule` (one eigensolve either way).
 
     ``eigsh`` starts from a random vector, so two runs return mode shapes of
     opposite signs (a similarity of the design plant, the same problem in
@@ -411,25 +678,36 @@ def _design_plant(model: SecondOrderModel, weights: StructureWeights | None, n_m
     on the next. Each mode is signed so that its largest-magnitude entry of ``Phi'
     B`` (or of ``Phi``, when that row is zero) is positive.
     """
-    from ..plants.structure_plant import modal_model
+    from ..plants.structure_plant import modal_model, static_augmented_model
 
-    mm = modal_model(model, n_modes)
+    if static_correction == "auto":
+        use, _, why, plain, aug = _static_decision(model, n_modes)
+        mm = aug if use else plain
+    elif static_correction:
+        mm, use, why = static_augmented_model(model, n_modes), True, "static_correction=True"
+    else:
+        mm, use, why = modal_model(model, n_modes), False, "static_correction=False"
+    static_correction = use
     Phi = mm.Phi
+    n = Phi.shape[1]
     Bm = Phi.T @ model.dense("B")
-    sgn = np.ones(Phi.shape[1])
-    for i in range(Phi.shape[1]):
+    sgn = np.ones(n)
+    for i in range(n):
         row = Bm[i] if np.abs(Bm[i]).max(initial=0.0) > 0 else Phi[:, i]
         j = int(np.argmax(np.abs(row)))
         sgn[i] = -1.0 if row[j] < 0 else 1.0
     mmod = mm.model
     S = np.diag(sgn)
-    signed = SecondOrderModel(np.eye(n_modes), S @ mmod.dense("D") @ S, mmod.dense("K"), S @ mmod.dense("B"),
+    signed = SecondOrderModel(np.eye(n), S @ mmod.dense("D") @ S, mmod.dense("K"), S @ mmod.dense("B"),
                               Cq=None if mmod.Cq is None else mmod.dense("Cq") @ S, Cv=mmod.dense("Cv") @ S,
                               Dff=mmod.Dff, name=mmod.name, metadata=dict(mmod.metadata), sym_rtol=1e-8)
-    plant = from_second_order(signed, weights, name=f"{model.name}-modal{n_modes}")
+    suffix = f"-modal{n_modes}" + ("s" if static_correction else "")
+    plant = from_second_order(signed, weights, name=f"{model.name}{suffix}")
     plant.metadata.update({"second_order": model.name, "n_dof_full": model.n_dof, "design_model": "modal",
                            "modes": int(n_modes), "frequencies": mm.frequencies.tolist(),
-                           "modal_residual_rel": mm.residual_rel})
+                           "modal_residual_rel": mm.residual_rel, "static_correction": bool(static_correction),
+                           "static_vectors": int(mm.n_static), "static_fraction": mm.static_fraction,
+                           "static_correction_reason": why})
     return plant
 
 
@@ -452,8 +730,6 @@ def dense_reference_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = No
     """
     import scipy.linalg as sla
 
-    from ..h2 import closed_loop
-
     N = model.n_dof
     if N > max_dof:
         raise MemoryError(f"dense_reference_h2: N = {N} > max_dof = {max_dof}")
@@ -463,12 +739,29 @@ def dense_reference_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = No
     modal = SecondOrderModel(np.eye(N), 0.5 * (Dm + Dm.T), np.diag(lam), Phi.T @ model.dense("B"),
                              Cq=None if model.Cq is None else model.dense("Cq") @ Phi,
                              Cv=model.dense("Cv") @ Phi, Dff=model.Dff, sym_rtol=1e-6, check_definite=False)
+    return _scaled_modal_h2(modal, controller, Kp, weights)
+
+
+def _scaled_modal_h2(modal: SecondOrderModel, controller: Any, Kp: Any, weights: StructureWeights | None) -> float:
+    """``J2`` of the loop on a modal model (``M = I``, ``K = diag(w_i^2)``) by a dense Lyapunov equation.
+
+    The state ``[w_i eta_i; eta_i']`` (a diagonal similarity that balances stiff and soft modes); ``inf`` when
+    the loop on ``modal`` is not stable.
+    """
+    import scipy.linalg as sla
+
+    from ..h2 import closed_loop
+
+    lam = np.diag(modal.dense("K"))
+    N = modal.n_dof
     plant = from_second_order(modal, weights)
     cl = closed_loop(plant, controller, Kp)
     nc = cl.Azw.shape[0] - 2 * N
-    s = np.concatenate([np.where(lam > 0, np.sqrt(lam), 1.0), np.ones(N + nc)])
+    s = np.concatenate([np.where(lam > 0, np.sqrt(np.maximum(lam, 0.0)), 1.0), np.ones(N + nc)])
     A = cl.Azw * s[:, None] / s[None, :]
     B = cl.Bzw * s[:, None]
     C = cl.Czw / s[None, :]
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        return math.inf
     X = sla.solve_continuous_lyapunov(A, -B @ B.T)
     return float(math.sqrt(max(np.trace(C @ X @ C.T), 0.0)))

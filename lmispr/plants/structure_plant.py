@@ -39,7 +39,7 @@ from ..systems import as_real_number
 from .second_order import SecondOrderModel
 
 __all__ = ["FULL_PLANT_MAX_DOF", "StructureWeights", "ModalModel", "fe_beam_plant", "fe_truss_plant", "modal_model",
-           "from_second_order"]
+           "static_augmented_model", "from_second_order"]
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,12 @@ class ModalModel:
     residual_rel : float
         ``max_i ||K phi_i - w_i^2 M phi_i|| / (||K phi_i|| + w_i^2 ||M phi_i||)``.
     seconds : float
+    n_static : int
+        The static-correction vectors appended to the ``k`` modes (:func:`static_augmented_model`; 0 for
+        :func:`modal_model`). ``model``, ``frequencies`` and ``Phi`` then have ``k + n_static`` columns.
+    static_fraction : float or None
+        :func:`static_augmented_model` only: ``||B' R B||_2 / ||B' K^-1 B||_2`` with ``R = K^-1 - Phi
+        Omega^-2 Phi'``, the share of the static compliance at the actuators carried by the truncated modes.
     """
 
     model: SecondOrderModel
@@ -106,6 +112,8 @@ class ModalModel:
     static_correction: np.ndarray | None
     residual_rel: float
     seconds: float
+    n_static: int = 0
+    static_fraction: float | None = None
 
 
 def modal_model(model: SecondOrderModel, k: int, *, static_correction: bool = True) -> ModalModel:
@@ -153,6 +161,110 @@ def modal_model(model: SecondOrderModel, k: int, *, static_correction: bool = Tr
                           metadata={"modal_of": model.name, "n_dof_full": model.n_dof, "modes": int(k)},
                           sym_rtol=1e-8)
     return ModalModel(mm, np.sqrt(lam), Phi, corr, residual, time.perf_counter() - t0)
+
+
+def static_augmented_model(model: SecondOrderModel, k: int, *, modal: ModalModel | None = None,
+                           drop_rtol: float = 1e-8, static_solution: np.ndarray | None = None) -> ModalModel:
+    """The lowest ``k`` modes plus the static correction of the truncated ones, as a modal second-order model.
+
+    The static correction of the modes beyond ``k`` (their residual
+    flexibility) is ``R B`` with ``R = K^-1 - Phi Omega^-2 Phi'``. Written as a
+    feedthrough it would make the plant's position outputs non-strictly proper
+    (a ``D11`` from the force disturbance to the collocated displacement, so
+    ``J2 = inf``, and ``D12' C1 != 0``), which the generalized plant of
+    :func:`from_second_order` does not allow. Here it enters instead as ``m``
+    extra Ritz vectors (modal truncation augmentation): the basis ``V = [Phi,
+    R B]`` (``R B = K^-1 B - Phi Omega^-2 Phi' B`` is ``M``-orthogonal to
+    ``Phi`` in exact arithmetic; it is re-orthogonalised twice and directions
+    below ``drop_rtol`` of the largest are dropped), then the Rayleigh-Ritz
+    pairs of ``(V'KV, V'MV)``. The model is again ``M = I``, ``K =
+    diag(w_i^2)``, ``D = V'DV``, ``B = V'B``, ``Cv = Cv V``: second order and
+    collocated when the full model is, so the paper's generalized plant form
+    is unchanged. Because ``K^-1 B`` lies in the span of ``V``, the reduced
+    static response ``B'V (V'KV)^-1 V'B`` equals ``B' K^-1 B`` (every output
+    ``C q`` likewise): the design model is exact at DC, where the plain modal
+    model misses ``C R B``.
+
+    Parameters
+    ----------
+    model : SecondOrderModel
+        With ``K`` nonsingular (no rigid-body mode): ``R`` needs ``K^-1``.
+    k : int
+        Modes kept.
+    modal : ModalModel, optional
+        A :func:`modal_model` of ``model`` with at least ``k`` modes (to reuse its eigensolve).
+    drop_rtol : float
+        Static directions whose ``M``-norm is below ``drop_rtol`` times the largest are dropped.
+    static_solution : numpy.ndarray, optional
+        ``K^-1 B`` when already computed (``N x m``); else one sparse LU of ``K``.
+
+    Raises
+    ------
+    ValueError
+        ``k`` out of range, a singular ``K`` (rigid modes), or a ``modal`` with fewer than ``k`` modes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lmispr.plants import fe_beam
+    >>> a = static_augmented_model(fe_beam(20), 3)   # the unit cantilever's tip compliance is L^3 / (3 EI) = 1/3
+    >>> a.model.n_dof, a.n_static
+    (4, 1)
+    >>> Br = a.model.dense("B"); dc = (Br.T @ np.linalg.solve(a.model.dense("K"), Br)).item()
+    >>> bool(abs(dc - 1 / 3) < 1e-11), round(a.static_fraction, 5)      # the 3 modes alone miss 0.14 %
+    (True, 0.00144)
+    """
+    import scipy.linalg as sla
+
+    t0 = time.perf_counter()
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k < model.n_dof:
+        raise ValueError(f"k must be an integer in 1..{model.n_dof - 1}, found {k!r}")
+    mm = modal if modal is not None else modal_model(model, int(k), static_correction=False)
+    if mm.n_static or mm.Phi.shape[1] < k:
+        raise ValueError(f"modal must be a plain modal_model with at least k = {k} modes, found "
+                         f"{mm.Phi.shape[1]} modes and {mm.n_static} static vectors")
+    Phi = mm.Phi[:, :k]
+    lam = mm.frequencies[:k] ** 2
+    if not lam[0] > 0:
+        raise ValueError(f"static_augmented_model: K of {model.name} is singular (a rigid-body mode, w_1 = "
+                         f"{mm.frequencies[0]:.3g}): the static correction needs K^-1")
+    K, M, D = model.sparse("K"), model.sparse("M"), model.sparse("D")
+    B = model.dense("B")
+    if static_solution is None:
+        from scipy.sparse.linalg import splu
+
+        X = splu(K.tocsc()).solve(B)
+    else:
+        X = static_solution
+    X = np.asarray(X, dtype=float).reshape(B.shape)
+    Bm = Phi.T @ B
+    S = X - Phi @ (Bm / lam[:, None])                              # R B
+    comp = B.T @ X
+    comp = 0.5 * (comp + comp.T)
+    frac = float(np.linalg.norm(B.T @ S, 2) / np.linalg.norm(comp, 2)) if np.any(comp) else 0.0
+    for _ in range(2):                                              # M-orthogonal to Phi, to rounding
+        S = S - Phi @ (Phi.T @ (M @ S))
+    G = S.T @ (M @ S)
+    g, U = np.linalg.eigh(0.5 * (G + G.T))
+    keep = g > drop_rtol * max(float(g.max(initial=0.0)), 0.0)
+    S = S @ (U[:, keep] / np.sqrt(g[keep]))
+    V = np.hstack([Phi, S])
+    Kr, Mr = V.T @ (K @ V), V.T @ (M @ V)
+    mu, W = sla.eigh(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T))
+    V = V @ W
+    big = np.argmax(np.abs(V), axis=0)
+    V = V * np.where(V[big, np.arange(V.shape[1])] < 0, -1.0, 1.0)
+    mu = np.maximum(mu, 0.0)
+    n = V.shape[1]
+    Dr = V.T @ (D @ V)
+    Cq = None if model.Cq is None else model.sparse("Cq") @ V
+    red = SecondOrderModel(np.eye(n), 0.5 * (Dr + Dr.T), np.diag(mu), V.T @ B, Cq=Cq, Cv=model.sparse("Cv") @ V,
+                           Dff=model.Dff, name=f"{model.name}-modal{k}s",
+                           metadata={"modal_of": model.name, "n_dof_full": model.n_dof, "modes": int(k),
+                                     "static_vectors": int(n - k)},
+                           sym_rtol=1e-8)
+    return ModalModel(red, np.sqrt(mu), V, None, mm.residual_rel, time.perf_counter() - t0 + mm.seconds,
+                      n_static=int(n - k), static_fraction=frac)
 
 
 def from_second_order(model: SecondOrderModel, weights: StructureWeights | None = None, *,
