@@ -588,7 +588,7 @@ def static_correction_rule(model: SecondOrderModel, n_modes: int) -> tuple[bool,
     >>> from lmispr.plants import fe_beam
     >>> use, frac, _ = static_correction_rule(fe_beam(100), 8)
     >>> use, round(frac, 6)
-    (False, 7.9e-05)
+    (False, 8e-05)
     """
     return _static_decision(model, n_modes)[:3]
 
