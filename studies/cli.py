@@ -210,7 +210,7 @@ def _design_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     d.add_argument("--no-reference", action="store_true", help="skip the H2-optimal reference (no J2/J2_H2)")
     d.add_argument("--static-correction", choices=("auto", "on", "off"), default=None,
                    help="second-order model files only: append the static correction of the truncated modes to "
-                   "the modal design model (default auto: when the truncated modes carry more than 1%% of the "
+                   "the modal design model (default auto: when the truncated modes carry more than 0.2%% of the "
                    "static compliance at the actuators)")
     return d
 

@@ -565,7 +565,7 @@ class SecondOrderDesign:
 
 #: ``static_correction="auto"`` appends the static correction when the truncated modes carry more than this
 #: share of the static compliance at the actuators (:func:`static_correction_rule`).
-STATIC_AUTO_FRACTION = 1e-2
+STATIC_AUTO_FRACTION = 2e-3
 
 
 def static_correction_rule(model: SecondOrderModel, n_modes: int) -> tuple[bool, float | None, str]:
@@ -574,14 +574,19 @@ def static_correction_rule(model: SecondOrderModel, n_modes: int) -> tuple[bool,
     ``fraction = ||B' R B||_2 / ||B' K^-1 B||_2`` (``R = K^-1 - Phi Omega^-2
     Phi'``, the residual flexibility of the modes beyond ``n_modes``) is the
     relative DC error of the plain modal model's collocated compliance. The
-    correction is used when ``fraction > STATIC_AUTO_FRACTION`` (1 %, the
-    accuracy target of the full-model ``J2``) and ``K`` is nonsingular. The
-    threshold is not fitted: on the measured plants (``docs/guide/fe-scale.md``,
-    fe-beam and fe-truss at 10^3 DOF, 4 and 8 modes, ``fraction`` 8e-5 to 4e-3)
-    the correction made the design model exact at DC and its closed-loop ``J2``
-    closer to the full model's, but the controllers designed on it had the
-    same full-model ``J2`` within 0.6 % (lower in one case of four) at up to
-    7x the design time, so below 1 % it is not worth its ``m`` extra DOFs.
+    correction is used when ``fraction > STATIC_AUTO_FRACTION`` (``2e-3``) and
+    ``K`` is nonsingular; it costs one sparse LU of ``K``.
+
+    The threshold is measured (``docs/guide/fe-scale.md``: ``convex-ritz-scp``
+    designs on fe-beam and fe-truss at 10^3 DOF with 1, 2, 4 and 8 modes,
+    the full-model ``J2`` of the controller designed with and without the
+    correction). With ``fraction`` 4.6e-3 and 2.9e-2 (the beam on 2 and 1
+    modes) the correction lowered the full-model ``J2`` by 2.4 % and 5.3 %;
+    with ``fraction`` 8e-5 to 1.2e-3 it changed it by at most 0.5 % (either
+    sign) and cost ``m`` extra DOFs (up to 7x the design time on the
+    six-actuator truss). The one case between (the truss on 4 modes,
+    ``fraction`` 4.2e-3) changed it by +0.03 %. So the rule is set from two
+    plants, not fitted to one, and between the measured groups.
 
     Examples
     --------
