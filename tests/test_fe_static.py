@@ -116,3 +116,15 @@ def test_cli_static_correction_round_trip(tmp_path, capsys):
     assert main(["design", "beam1", "--method", "convex-ritz-approx", "--static-correction", "on",
                  "--out", str(tmp_path / "x.json")]) == 2
     assert "second-order model files" in capsys.readouterr().err
+
+
+def test_full_model_h2_split_method_matches_split_h2():
+    from lmispr.design.fe import full_model_h2
+
+    m = fe_beam(40)
+    G = ([[-5.0]], [[1.0]], [[5.0]])
+    a = full_model_h2(m, G, method="split", split_options={"k": 6})
+    b = split_h2(m, G, k=6)
+    assert a.method == "split" and a.J2 == b.J2 and a.error == b.error
+    with pytest.raises(ValueError, match="k must be"):
+        split_h2(m, G, k=0)

@@ -187,7 +187,7 @@ def closed_loop_response(model: SecondOrderModel, controller: Any, w: float, *, 
 def full_model_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
                   weights: StructureWeights | None = None, method: str = "auto", n_break: int = 20,
                   epsrel: float = 1e-5, limit: int = 4000, adi_options: Mapping[str, Any] | None = None,
-                  adi_seconds: float = 120.0) -> FullModelH2:
+                  adi_seconds: float = 120.0, split_options: Mapping[str, Any] | None = None) -> FullModelH2:
     """``J2`` of the full closed loop with a stated error, by low-rank ADI or by frequency quadrature.
 
     The loop must be stable (certify it first: :func:`certify_loop`).
@@ -205,7 +205,9 @@ def full_model_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
         exact arithmetic). ``"quadrature"``: adaptive Gauss-Kronrod over frequency (module docstring;
         stated error from the quadrature's estimate). ``"auto"`` (default): ADI, and the quadrature
         when ADI does not converge within its ``max_shifts`` or ``adi_seconds``, or refuses for memory
-        (measured in ``benchmarks/fe_scale.py``; see ``docs/guide/fe-scale.md``).
+        (measured in ``benchmarks/fe_scale.py``; see ``docs/guide/fe-scale.md``). ``"split"``:
+        :func:`split_h2` (the lowest modes with the static correction exactly, the remainder by a coarse
+        quadrature to an absolute tolerance; options in ``split_options``).
     n_break, epsrel, limit :
         Quadrature options.
     adi_options : dict, optional
@@ -228,8 +230,10 @@ def full_model_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
     >>> a.method, bool(abs(a.J2 - d) <= a.error), bool(a.error < 1e-6 * d)
     ('adi', True, True)
     """
-    if method not in ("auto", "adi", "quadrature"):
-        raise ValueError(f"method must be 'auto', 'adi' or 'quadrature', found {method!r}")
+    if method not in ("auto", "adi", "quadrature", "split"):
+        raise ValueError(f"method must be 'auto', 'adi', 'quadrature' or 'split', found {method!r}")
+    if method == "split":
+        return split_h2(model, controller, Kp=Kp, weights=weights, **dict(split_options or {}))
     if method in ("auto", "adi"):
         from .lradi import lradi_h2
 
