@@ -333,7 +333,7 @@ def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = No
     mm = modal_model(model, ks[-1], static_correction=False)
     lam = mm.frequencies ** 2
     use_static = bool(static_correction) and Kp is None and lam[0] > 0      # Kp: rigid modes, K singular
-    X = splu(model.sparse("K").tocsc()).solve(model.dense("B")) if use_static else None
+    X = None                                # static_augmented_model solves (LU + refinement) at each level
     Dfull = model.sparse("D")
     seq = []
     for k in ks:

@@ -196,7 +196,8 @@ def static_augmented_model(model: SecondOrderModel, k: int, *, modal: ModalModel
     drop_rtol : float
         Static directions whose ``M``-norm is below ``drop_rtol`` times the largest are dropped.
     static_solution : numpy.ndarray, optional
-        ``K^-1 B`` when already computed (``N x m``); else one sparse LU of ``K``.
+        ``K^-1 B`` when already computed (``N x m``); else one sparse LU of ``K`` and three steps of
+        iterative refinement.
 
     Raises
     ------
@@ -233,7 +234,10 @@ def static_augmented_model(model: SecondOrderModel, k: int, *, modal: ModalModel
     if static_solution is None:
         from scipy.sparse.linalg import splu
 
-        X = splu(K.tocsc()).solve(B)
+        lu = splu(K.tocsc())
+        X = np.asarray(lu.solve(B), dtype=float).reshape(B.shape)
+        for _ in range(3):       # iterative refinement: SuperLU's K^-1 B was off by 1e-3 on the 10^4-DOF beam
+            X = X + np.asarray(lu.solve(B - K @ X), dtype=float).reshape(B.shape)
     else:
         X = static_solution
     X = np.asarray(X, dtype=float).reshape(B.shape)
