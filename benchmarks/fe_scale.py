@@ -27,6 +27,8 @@ Stages:
                   controller (the controller is designed once per size, outside the timing).
 ``j2_adi``        full-model ``J2`` of that controller by low-rank ADI (``full_model_h2(method="adi")``).
 ``j2_quad``       the same by frequency quadrature (``method="quadrature"``).
+``j2_split``      the same by the modal split (``method="split"``, ``split_h2``: 32 modes + static correction
+                  exactly, the remainder by a coarse quadrature).
 ``j2_dense``      the same by the dense Lyapunov reference (``dense_reference_h2``, up to 2000 DOF).
 
 The ``j2_*`` stages share one controller per size, designed by the first of them
@@ -57,7 +59,7 @@ import time
 from pathlib import Path
 
 STAGES = ("validate", "certify", "refute_nc", "reduce", "design", "loop", "verify_loop", "j2_adi", "j2_quad",
-          "j2_dense")
+          "j2_dense", "j2_split")
 #: ``--structure``: the model of a point (``DOF`` is rounded to the generator's sizes).
 STRUCTURES = ("beam", "truss", "plate")
 HERE = Path(__file__).resolve().parent
@@ -169,8 +171,9 @@ def _point(stage: str, dof: int, repeat: int, structure: str = "beam") -> dict:
             out = {"loop": loop.verdict.value, "loop_reason": loop.reason, "loop_seconds": t1 - t0,
                    "J2_full": j2.J2, "J2_error": j2.error, "J2_evaluations": j2.evaluations,
                    "J2_seconds": j2.seconds, "J2_method": j2.method}
-        elif stage in ("j2_adi", "j2_quad"):
-            j2 = full_model_h2(model, ctrl[:3], Kp=ctrl[3], method="adi" if stage == "j2_adi" else "quadrature")
+        elif stage in ("j2_adi", "j2_quad", "j2_split"):
+            j2 = full_model_h2(model, ctrl[:3], Kp=ctrl[3],
+                               method={"j2_adi": "adi", "j2_quad": "quadrature", "j2_split": "split"}[stage])
             out = {"J2_full": j2.J2, "J2_error": j2.error, "J2_evaluations": j2.evaluations,
                    "J2_message": j2.message}
         elif stage == "j2_dense":
