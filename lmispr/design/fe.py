@@ -366,7 +366,7 @@ def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = No
 
 
 def split_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None, weights: StructureWeights | None = None,
-             k: int = 32, rtol: float = 1e-3, n_extra: int = 8, epsrel: float = 1e-3, limit: int = 2000,
+             k: int = 32, rtol: float = 1e-3, n_extra: int = 2, epsrel: float = 1e-3, limit: int = 50,
              static_correction: bool = True) -> FullModelH2:
     """``J2`` of the full loop by the modal split: the low modes exactly, the remainder by a coarse quadrature.
 
@@ -399,7 +399,9 @@ def split_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None, weight
         adaptive interval, where the difference is small, and the stiff band beyond ``2 w_{k + n_extra}``
         is one adaptive interval in ``log w``.
     epsrel, limit :
-        Quadrature options.
+        Quadrature options (``limit``: subintervals per interval, default 50; on the 10^4-DOF beam, whose
+        sparse solves carry rounding noise of ``cond(K) u ~ 1``, the quadrature subdivided that noise for more
+        than 10 minutes with 2000).
     static_correction : bool
         Append the static correction (default True; off with a ``Kp``: rigid modes).
 
