@@ -581,7 +581,11 @@ def static_correction_rule(model: SecondOrderModel, n_modes: int) -> tuple[bool,
     Phi'``, the residual flexibility of the modes beyond ``n_modes``) is the
     relative DC error of the plain modal model's collocated compliance. The
     correction is used when ``fraction > STATIC_AUTO_FRACTION`` (``2e-3``) and
-    ``K`` is nonsingular; it costs one sparse LU of ``K``.
+    ``K`` is nonsingular; it costs one sparse LU of ``K``. A singular ``K``
+    is recognised when the LU fails, ``w_1 = 0``, or ``fraction`` leaves
+    ``[0, 1)``, where it lies in exact arithmetic. A model with rigid-body
+    modes whose computed ``w_1`` is a rounding-level positive number is not
+    guaranteed to be recognised: pass ``static_correction=False`` there.
 
     The threshold is measured (``docs/guide/fe-scale.md``: ``convex-ritz-scp``
     designs on fe-beam and fe-truss at 10^3 DOF with 1, 2, 4 and 8 modes,
@@ -616,7 +620,10 @@ def _static_decision(model: SecondOrderModel, n_modes: int) -> tuple[bool, float
     except (ValueError, RuntimeError) as exc:          # a singular K found by the LU
         return False, None, f"no static correction: {exc}", mm, None
     frac = aug.static_fraction
-    use = bool(frac is not None and frac > STATIC_AUTO_FRACTION)
+    if frac is None or not 0.0 <= frac < 1.0:       # R = K^-1 - Phi Omega^-2 Phi' has 0 <= B'RB <= B'K^-1B
+        return False, frac, (f"no static correction: fraction {frac} outside [0, 1) (a near-singular K, e.g. "
+                             f"rigid-body modes)"), mm, None
+    use = bool(frac > STATIC_AUTO_FRACTION)
     return use, frac, f"static fraction {frac:.3g} {'>' if use else '<='} {STATIC_AUTO_FRACTION:g}", mm, aug
 
 
