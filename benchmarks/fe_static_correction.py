@@ -9,18 +9,26 @@ For each ``k`` with the correction off and on (``lmispr.design.fe._design_plant`
 * ``tf``: the collocated compliance of the design model against the full model (sparse solves) on
   ``[0, w_k]``: relative error at DC, relative L2 error, largest pointwise relative error;
 * ``fixed``: the design model's closed-loop ``J2`` with a fixed controller (the beam: the stored
-  ``benchmarks/results/fe_scale_ctrl_<DOF>.json``; the truss: ``(-4I, I, 3I)``);
+  ``benchmarks/results/fe_scale_ctrl_<DOF>.json``, which exists for DOF 1000 and 10000; the truss:
+  ``(-4I, I, 3I)``);
 * ``design``: ``convex-ritz-scp`` (quick, seed 0) on the design model, ``certify_loop`` and
   ``full_model_h2`` on the full model (``J2M`` environment variable: the route, default ``auto``).
 
 One JSON line per case, with the load average before and after.
 """
-import json, math, os, sys, time
+import json
+import math
+import os
+import sys
+import time
 from pathlib import Path
-import numpy as np, scipy.linalg as sla
-from lmispr.plants import fe_beam, fe_truss
-from lmispr.design.fe import _design_plant, full_model_h2, _solve
+
+import numpy as np
+import scipy.linalg as sla
+
+from lmispr.design.fe import _design_plant, _solve, full_model_h2
 from lmispr.h2 import closed_loop
+from lmispr.plants import fe_beam, fe_truss
 
 struct, dof, ks, stage = sys.argv[1], int(sys.argv[2]), [int(x) for x in sys.argv[3].split(",")], sys.argv[4]
 out = sys.argv[5]
@@ -42,7 +50,7 @@ def tf_err(plant, k_w):
     c = {"K": model.sparse("K"), "M": model.sparse("M"), "D": model.sparse("D"), "B": model.dense("B")}
     B = model.dense("B")
     A, B2 = plant.A, plant.B2
-    n = A.shape[0]; N = n // 2
+    n = A.shape[0]
     Cpos = plant.C1[:B.shape[1]] / 1.0
     num = den = 0.0; dc = None; mx = 0.0
     for w in ws:
@@ -55,7 +63,7 @@ def tf_err(plant, k_w):
 
 def ctrl_fixed():
     if struct == "beam":
-        d = json.load(open(Path(__file__).parent / "results" / f"fe_scale_ctrl_{dof}.json"))
+        d = json.loads((Path(__file__).parent / "results" / f"fe_scale_ctrl_{dof}.json").read_text())
         return tuple(np.array(d[x]) for x in ("Ac", "Bc", "Cc")), None
     m = model.n_inputs
     return (-4 * np.eye(m), np.eye(m), 3 * np.eye(m)), None
@@ -91,4 +99,5 @@ for k in ks:
             r.update(J2_full=f.J2, J2_full_err=f.error, J2_method=f.method, J2_s=time.perf_counter() - t1)
         r["load"] = (l0, load())
         print(json.dumps(r), flush=True)
-        open(out, "a").write(json.dumps(r) + "\n")
+        with open(out, "a") as fh:
+            fh.write(json.dumps(r) + "\n")

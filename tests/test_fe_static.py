@@ -6,10 +6,15 @@ import json
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
 
-from lmispr.design.fe import (STATIC_AUTO_FRACTION, _design_plant, dense_reference_h2, design_second_order,
-                              split_h2, static_correction_rule)
+from lmispr.design.fe import (
+    STATIC_AUTO_FRACTION,
+    _design_plant,
+    dense_reference_h2,
+    design_second_order,
+    split_h2,
+    static_correction_rule,
+)
 from lmispr.design.result import make_result
 from lmispr.plants import fe_beam, fe_truss, save_second_order
 from lmispr.plants.structure_plant import modal_model, static_augmented_model

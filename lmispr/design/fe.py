@@ -260,8 +260,9 @@ def full_model_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
     return _quadrature_h2(model, controller, Kp=Kp, weights=weights, n_break=n_break, epsrel=epsrel, limit=limit)
 
 
-def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None, weights: StructureWeights | None = None,
-             k0: int = 32, levels: int = 3, static_correction: bool = True, ratio_max: float = 0.7) -> FullModelH2:
+def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
+                       weights: StructureWeights | None = None, k0: int = 32, levels: int = 3,
+                       static_correction: bool = True, ratio_max: float = 0.7) -> FullModelH2:
     """``J2`` of the full loop from modal models of ``k0, 2 k0, 4 k0, ...`` modes, with an extrapolated tail.
 
     **Not a public route**: measured, its stated error did not cover the
@@ -270,8 +271,8 @@ def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = No
     cluster of modes beyond 32 that the loop excites). It is kept for the
     benchmark's comparison; :func:`split_h2` is the route with a stated error.
 
-    One shift-invert ``eigsh`` for the largest ``k`` and one sparse LU of
-    ``K`` for ``K^-1 B``; each level is the model of the lowest ``k`` modes
+    One shift-invert ``eigsh`` for the largest ``k`` and, per level, one
+    sparse LU of ``K`` for ``K^-1 B``; each level is the model of the lowest ``k`` modes
     plus the static correction of the rest
     (:func:`lmispr.plants.structure_plant.static_augmented_model`; the plain
     ``k`` modes when ``static_correction=False`` or ``K`` is singular), and its
@@ -333,12 +334,11 @@ def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = No
     mm = modal_model(model, ks[-1], static_correction=False)
     lam = mm.frequencies ** 2
     use_static = bool(static_correction) and Kp is None and lam[0] > 0      # Kp: rigid modes, K singular
-    X = None                                # static_augmented_model solves (LU + refinement) at each level
     Dfull = model.sparse("D")
     seq = []
     for k in ks:
         if use_static:
-            red = static_augmented_model(model, k, modal=mm, static_solution=X).model
+            red = static_augmented_model(model, k, modal=mm).model
         else:
             Phi = mm.Phi[:, :k]
             Dm = Phi.T @ (Dfull @ Phi)
