@@ -232,9 +232,9 @@ def static_augmented_model(model: SecondOrderModel, k: int, *, modal: ModalModel
     K, M, D = model.sparse("K"), model.sparse("M"), model.sparse("D")
     B = model.dense("B")
     if static_solution is None:
-        from scipy.sparse.linalg import splu
+        from ..sparse_factor import budgeted_splu
 
-        lu = splu(K.tocsc())
+        lu = budgeted_splu(K, "K", diag_pivot_thresh=0.0)                # memory estimated before allocating
         X = np.asarray(lu.solve(B), dtype=float).reshape(B.shape)
         for _ in range(3):       # iterative refinement: SuperLU's K^-1 B was off by 1e-3 on the 10^4-DOF beam
             X = X + np.asarray(lu.solve(B - K @ X), dtype=float).reshape(B.shape)
