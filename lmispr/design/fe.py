@@ -51,7 +51,6 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 import scipy.integrate as sint
-import scipy.sparse as sp
 
 from ..plants.second_order import SecondOrderModel
 from ..sparse_factor import budgeted_splu, pencil_plan
@@ -87,8 +86,7 @@ class FullModelH2:
         ADI only: a lower bound of ``J2`` in exact arithmetic (both Gramian iterates are below the
         Gramians).
     sequence : tuple of (int, float)
-        ``(k, J2 of the loop on the k-mode model)``: each level of ``_modal_sequence_h2`` (``"modal"``), or
-        ``((k, J_k),)`` for :func:`split_h2` (``"split"``).
+        ``((k, J_k),)`` for :func:`split_h2` (``"split"``): the modal part of the split.
     """
 
     J2: float
@@ -260,111 +258,6 @@ def full_model_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
         return FullModelH2(q.J2, q.error, q.evaluations, q.seconds + r.seconds, f"{msg}; then {q.message}",
                            method="quadrature")
     return _quadrature_h2(model, controller, Kp=Kp, weights=weights, n_break=n_break, epsrel=epsrel, limit=limit)
-
-
-def _modal_sequence_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None,
-                       weights: StructureWeights | None = None, k0: int = 32, levels: int = 3,
-                       static_correction: bool = True, ratio_max: float = 0.7) -> FullModelH2:
-    """``J2`` of the full loop from modal models of ``k0, 2 k0, 4 k0, ...`` modes, with an extrapolated tail.
-
-    **Not a public route**: measured, its stated error did not cover the
-    error on the 936-DOF plate (sequence 0.27777, 0.28106, 0.281063 for 8, 16,
-    32 modes, "converged" with a stated error 5e-9, dense ``J2`` 0.27254: a
-    cluster of modes beyond 32 that the loop excites). It is kept for the
-    benchmark's comparison; :func:`split_h2` is the route with a stated error.
-
-    One shift-invert ``eigsh`` for the largest ``k`` and, per level, one
-    sparse LU of ``K`` for ``K^-1 B``; each level is the model of the lowest ``k`` modes
-    plus the static correction of the rest
-    (:func:`lmispr.plants.structure_plant.static_augmented_model`; the plain
-    ``k`` modes when ``static_correction=False`` or ``K`` is singular), and its
-    loop ``J2_k`` is a dense Lyapunov equation in scaled modal coordinates
-    (``O((2k)^3)``, independent of ``N``).
-
-    The stated error is an **estimate, not a bound**. From the last three
-    levels, ``d1 = J_2k - J_k`` and ``d2 = J_4k - J_2k``: when they have the
-    same sign and ``r = d2 / d1 <= ratio_max``, the sequence is taken to
-    converge geometrically in the level (``J_k = J + c k^-p``, ``r = 2^-p``,
-    which holds exactly for that law), so the truncated tail is ``t = d2 r /
-    (1 - r)``; the value is ``J_4k + t`` and the stated error ``|t|`` (the
-    interval spans the unextrapolated ``J_4k``). Otherwise the sequence is
-    not in its asymptotic regime: the value is ``J_4k`` and the error
-    ``inf`` (increase ``k0`` or ``levels``). No property of the modes beyond
-    ``4 k0`` is assumed except this law, so a slowly growing tail (a
-    cluster of modes that the loop excites just beyond the last level) is
-    not covered. Measured against the dense ``J2`` and ADI in
-    ``docs/guide/fe-scale.md``.
-
-    Parameters
-    ----------
-    model : SecondOrderModel
-    controller : (Ac, Bc, Cc)
-    Kp : float or array, optional
-    weights : StructureWeights, optional
-    k0 : int
-        Modes of the first level (default 32).
-    levels : int
-        At least 3 (default 3): ``k0 2^i``, ``i < levels``.
-    static_correction : bool
-        Append the static correction of the truncated modes at each level (default True; ignored with a
-        ``Kp``, i.e. rigid-body modes and a singular ``K``).
-    ratio_max : float
-        The largest ``r`` accepted as asymptotic (default 0.7).
-
-    Examples
-    --------
-    >>> from lmispr.plants import fe_beam
-    >>> m = fe_beam(150); G = ([[-5.0]], [[1.0]], [[5.0]])
-    >>> d = dense_reference_h2(m, G)
-    >>> r = _modal_sequence_h2(m, G, k0=16)
-    >>> r.method, [k for k, _ in r.sequence], bool(abs(r.J2 - d) <= r.error), bool(r.error < 1e-3 * d)
-    ('modal', [16, 32, 64], True, True)
-    """
-    from ..plants.structure_plant import modal_model, static_augmented_model
-
-    t0 = time.perf_counter()
-    for nm, v, lo in (("k0", k0, 1), ("levels", levels, 3)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-            raise ValueError(f"{nm} must be an integer >= {lo}, found {v!r}")
-    if not 0 < ratio_max < 1:
-        raise ValueError(f"ratio_max must be in (0, 1), found {ratio_max!r}")
-    m = model.n_inputs
-    ks = [int(k0) * 2 ** i for i in range(int(levels))]
-    if ks[-1] + m >= model.n_dof:
-        raise ValueError(f"_modal_sequence_h2: the largest level k = {ks[-1]} (+ {m} static vectors) must be below N = "
-                         f"{model.n_dof} DOF; use dense_reference_h2 or a smaller k0")
-    mm = modal_model(model, ks[-1], static_correction=False)
-    lam = mm.frequencies ** 2
-    use_static = bool(static_correction) and Kp is None and lam[0] > 0      # Kp: rigid modes, K singular
-    Dfull = model.sparse("D")
-    seq = []
-    for k in ks:
-        if use_static:
-            red = static_augmented_model(model, k, modal=mm).model
-        else:
-            Phi = mm.Phi[:, :k]
-            Dm = Phi.T @ (Dfull @ Phi)
-            red = SecondOrderModel(np.eye(k), 0.5 * (Dm + Dm.T), np.diag(lam[:k]), Phi.T @ model.dense("B"),
-                                   Cq=None if model.Cq is None else model.sparse("Cq") @ Phi,
-                                   Cv=model.sparse("Cv") @ Phi, Dff=model.Dff, sym_rtol=1e-8, check_definite=False)
-        seq.append((k, _scaled_modal_h2(red, controller, Kp, weights)))
-    (_, j1), (_, j2), (_, j3) = seq[-3:]
-    d1, d2 = j2 - j1, j3 - j2
-    if not all(map(math.isfinite, (j1, j2, j3))):
-        J2, err, msg = j3, math.inf, "the loop is unstable on a modal level"
-    elif d2 == 0.0:
-        J2, err, msg = j3, 0.0, "the last two levels agree exactly"
-    elif d1 * d2 > 0 and abs(d2) <= ratio_max * abs(d1):
-        r = d2 / d1
-        tail = d2 * r / (1.0 - r)
-        J2, err, msg = j3 + tail, abs(tail), f"geometric tail, ratio {r:.3g}"
-    else:
-        J2, err = j3, math.inf
-        msg = (f"not asymptotic (d1 = {d1:.3g}, d2 = {d2:.3g}): increase k0 or levels")
-    err += 4 * np.finfo(float).eps * abs(J2) * max(ks[-1], 1)
-    msg = f"modal: levels {ks}, static correction {'on' if use_static else 'off'}, {msg}"
-    return FullModelH2(float(J2), float(err), len(ks), time.perf_counter() - t0, msg, method="modal",
-                       sequence=tuple((int(k), float(v)) for k, v in seq))
 
 
 def split_h2(model: SecondOrderModel, controller: Any, *, Kp: Any = None, weights: StructureWeights | None = None,

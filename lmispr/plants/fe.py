@@ -151,6 +151,29 @@ def fe_beam(n_elements: int = 100, *, length: float = 1.0, EI: float = 1.0, rho_
     return SecondOrderModel(M, D, K, B, Cv=Cv, name=name or f"fe-beam-{N}", metadata=meta)
 
 
+def _bar_assembly(xyz: np.ndarray, bars: np.ndarray, gmap: np.ndarray, N: int, EA: float,
+                  rho_A: float) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+    """``(K, M)`` of pin-jointed bars (consistent mass) on the free DOFs ``gmap[3 node + axis] >= 0``."""
+    d = xyz[bars[:, 1]] - xyz[bars[:, 0]]
+    ln = np.linalg.norm(d, axis=1)
+    u = d / ln[:, None]
+    kb = (EA / ln)[:, None, None] * np.einsum("ij,ik->ijk", u, u)           # 3 x 3 per bar
+    ke = np.block([[kb, -kb], [-kb, kb]])
+    mm = (rho_A * ln / 6.0)[:, None, None] * np.eye(3)[None]
+    me = np.block([[2 * mm, mm], [mm, 2 * mm]])
+    gd = gmap[np.hstack([3 * bars[:, :1] + np.arange(3), 3 * bars[:, 1:] + np.arange(3)])]
+    rows = np.repeat(gd, 6, axis=1).ravel()
+    cols = np.tile(gd, (1, 6)).ravel()
+    keep = (rows >= 0) & (cols >= 0)
+    K = sp.csc_matrix((ke.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
+    M = sp.csc_matrix((me.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
+    K = ((K + K.T) * 0.5).tocsc()
+    M = ((M + M.T) * 0.5).tocsc()
+    K.eliminate_zeros()                 # axis-aligned bars leave exact zeros: they would only add fill
+    M.eliminate_zeros()
+    return K, M
+
+
 def fe_truss(n_bays: int = 10, *, bay: float = 1.0, width: float = 1.0, EA: float = 1e4, rho_A: float = 1.0,
              zeta: float = 0.01, actuator_stations: Sequence[int] | None = None,
              sensors: str = "collocated", name: str | None = None) -> SecondOrderModel:
@@ -207,33 +230,9 @@ def fe_truss(n_bays: int = 10, *, bay: float = 1.0, width: float = 1.0, EA: floa
             bars.append((node(s, c), node(s + 1, c)))              # longerons
             bars.append((node(s, c), node(s + 1, c + 1)) if s % 2 == 0 else (node(s, c + 1), node(s + 1, c)))
     bars = np.array(bars)
-    d = xyz[bars[:, 1]] - xyz[bars[:, 0]]
-    ln = np.linalg.norm(d, axis=1)
-    u = d / ln[:, None]
     nbar = len(bars)
-    kb = (EA / ln)[:, None, None] * np.einsum("ij,ik->ijk", u, u)           # 3 x 3 per bar
-    ke = np.zeros((nbar, 6, 6))
-    ke[:, :3, :3] = kb
-    ke[:, 3:, 3:] = kb
-    ke[:, :3, 3:] = -kb
-    ke[:, 3:, :3] = -kb
-    me = np.zeros((nbar, 6, 6))
-    mm = (rA * ln / 6.0)[:, None, None] * np.eye(3)[None]
-    me[:, :3, :3] = 2 * mm
-    me[:, 3:, 3:] = 2 * mm
-    me[:, :3, 3:] = mm
-    me[:, 3:, :3] = mm
-    gd = np.hstack([3 * bars[:, :1] + np.arange(3), 3 * bars[:, 1:] + np.arange(3)]) - 12   # station 0 clamped
-    rows = np.repeat(gd, 6, axis=1).ravel()
-    cols = np.tile(gd, (1, 6)).ravel()
-    keep = (rows >= 0) & (cols >= 0)
     N = 12 * nb
-    K = sp.csc_matrix((ke.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
-    M = sp.csc_matrix((me.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
-    K = ((K + K.T) * 0.5).tocsc()
-    M = ((M + M.T) * 0.5).tocsc()
-    K.eliminate_zeros()                 # axis-aligned bars leave exact zeros: they would only add fill
-    M.eliminate_zeros()
+    K, M = _bar_assembly(xyz, bars, np.arange(3 * len(xyz)) - 12, N, EA, rA)       # station 0 clamped
     if N <= 3000:
         import scipy.linalg as sla
 
@@ -351,23 +350,7 @@ def fe_plate(nx: int = 8, ny: int | None = None, *, cell: float = 1.0, depth: fl
     N = int(free.sum())
     if N == 0:
         raise ValueError("fe_plate: every node is clamped (increase nx or ny)")
-    d = xyz[bars_a[:, 1]] - xyz[bars_a[:, 0]]
-    ln = np.linalg.norm(d, axis=1)
-    u = d / ln[:, None]
-    kb = (EA / ln)[:, None, None] * np.einsum("ij,ik->ijk", u, u)
-    ke = np.block([[kb, -kb], [-kb, kb]])
-    mm = (rA * ln / 6.0)[:, None, None] * np.eye(3)[None]
-    me = np.block([[2 * mm, mm], [mm, 2 * mm]])
-    gd = gmap[np.hstack([3 * bars_a[:, :1] + np.arange(3), 3 * bars_a[:, 1:] + np.arange(3)])]
-    rows = np.repeat(gd, 6, axis=1).ravel()
-    cols = np.tile(gd, (1, 6)).ravel()
-    keep = (rows >= 0) & (cols >= 0)
-    K = sp.csc_matrix((ke.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
-    M = sp.csc_matrix((me.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
-    K = ((K + K.T) * 0.5).tocsc()
-    M = ((M + M.T) * 0.5).tocsc()
-    K.eliminate_zeros()                 # axis-aligned bars leave exact zeros: they would only add fill
-    M.eliminate_zeros()
+    K, M = _bar_assembly(xyz, bars_a, gmap, N, EA, rA)
     if N <= 600:
         import scipy.linalg as sla
 
