@@ -599,7 +599,7 @@ def _design_plant(model: SecondOrderModel, weights: StructureWeights | None, n_m
     elif static_correction:
         mm, use, why = static_augmented_model(model, n_modes), True, "static_correction=True"
     else:
-        mm, use, why = modal_model(model, n_modes), False, "static_correction=False"
+        mm, use, why = modal_model(model, n_modes, static_correction=False), False, "static_correction=False"
     static_correction = use
     Phi = mm.Phi
     n = Phi.shape[1]

@@ -116,6 +116,21 @@ class ModalModel:
     static_fraction: float | None = None
 
 
+def _static_solution(model: SecondOrderModel) -> np.ndarray:
+    """``K^-1 B`` (``K > 0``) by a budgeted sparse LU with three steps of iterative refinement.
+
+    The refinement matters: plain SuperLU's ``K^-1 B`` was off by 1e-3 on the 10^4-DOF beam.
+    """
+    from ..sparse_factor import budgeted_splu
+
+    K, B = model.sparse("K"), model.dense("B")
+    lu = budgeted_splu(K, "K", diag_pivot_thresh=0.0)                # memory estimated before allocating
+    X = np.asarray(lu.solve(B), dtype=float).reshape(B.shape)
+    for _ in range(3):
+        X = X + np.asarray(lu.solve(B - K @ X), dtype=float).reshape(B.shape)
+    return X
+
+
 def modal_model(model: SecondOrderModel, k: int, *, static_correction: bool = True) -> ModalModel:
     """The lowest ``k`` modes as a modal second-order model (shift-invert ``eigsh``).
 
@@ -152,9 +167,7 @@ def modal_model(model: SecondOrderModel, k: int, *, static_correction: bool = Tr
     Cq = None if model.Cq is None else model.sparse("Cq") @ Phi
     corr = None
     if static_correction and model.Cq is not None and lam[0] > 0:
-        from ..sparse_factor import budgeted_splu
-
-        X = budgeted_splu(K, "K", diag_pivot_thresh=0.0).solve(model.dense("B"))     # k23a: budgeted, K > 0
+        X = _static_solution(model)
         corr = np.asarray(model.sparse("Cq") @ X) - Cq @ (Bm / lam[:, None])
     mm = SecondOrderModel(np.eye(k), 0.5 * (Dm + Dm.T), np.diag(lam), Bm, Cq=Cq, Cv=Cv, Dff=model.Dff,
                           name=f"{model.name}-modal{k}",
@@ -231,15 +244,7 @@ def static_augmented_model(model: SecondOrderModel, k: int, *, modal: ModalModel
                          f"{mm.frequencies[0]:.3g}): the static correction needs K^-1")
     K, M, D = model.sparse("K"), model.sparse("M"), model.sparse("D")
     B = model.dense("B")
-    if static_solution is None:
-        from ..sparse_factor import budgeted_splu
-
-        lu = budgeted_splu(K, "K", diag_pivot_thresh=0.0)                # memory estimated before allocating
-        X = np.asarray(lu.solve(B), dtype=float).reshape(B.shape)
-        for _ in range(3):       # iterative refinement: SuperLU's K^-1 B was off by 1e-3 on the 10^4-DOF beam
-            X = X + np.asarray(lu.solve(B - K @ X), dtype=float).reshape(B.shape)
-    else:
-        X = static_solution
+    X = _static_solution(model) if static_solution is None else static_solution
     X = np.asarray(X, dtype=float).reshape(B.shape)
     Bm = Phi.T @ B
     S = X - Phi @ (Bm / lam[:, None])                              # R B
@@ -298,7 +303,7 @@ def from_second_order(model: SecondOrderModel, weights: StructureWeights | None 
         raise TypeError(f"weights must be a StructureWeights, found {type(w).__name__}")
     meta: dict[str, Any] = {"second_order": model.name, "n_dof_full": model.n_dof, "weights": w.to_dict()}
     if n_modes is not None:
-        mm = modal_model(model, n_modes)
+        mm = modal_model(model, n_modes, static_correction=False)        # the plant does not use the feedthrough
         src = mm.model
         meta.update({"design_model": "modal", "modes": int(n_modes), "frequencies": mm.frequencies.tolist(),
                      "modal_residual_rel": mm.residual_rel})
