@@ -185,10 +185,14 @@ def test_ill_conditioned_siso_certificate_is_proved_by_the_high_precision_retry(
     # Gershgorin; the 212-bit retry with a ball Cholesky decides
     rng = np.random.default_rng(5)
     s = transform(kyp_system(20, 1, rng), *dense_similarity(20, 1e6, rng))
-    c = certify_spr(s)
+    c = certify_spr(s, given_refine_max_states=0)                 # the first certificate, not refined
     assert c.verdict.value == "certified" and c.verify()          # independent: the numpy check
     r = rigorous_kyp_check(*s, c.P)
     assert r.proved is True and "retry" in r.details                # decided by the retry
+    # refined in the given metric (the default), the margin is wide enough for 53 bits
+    c2 = certify_spr(s)
+    assert c2.evidence["given_refinement"]["accepted"] and c2.verify()
+    assert rigorous_kyp_check(*s, c2.P).proved is True
     w, V = np.linalg.eigh(c.P)
     bad = c.P - 2.0 * w[0] * np.outer(V[:, 0], V[:, 0])
     assert rigorous_kyp_check(*s, bad).proved is not True

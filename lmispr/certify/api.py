@@ -165,10 +165,12 @@ import numpy as np
 
 from ..systems import StateSpaceData, as_real_number, as_statespace_data
 from .certificate import DEFAULT_TOLERANCES, Certificate, _merge_tolerances
+from .continuous.given import refine_in_given
 from .continuous.lmi import LMI_MEMORY_FRACTION, check_solver, dense_resource_estimate, memory_budget
 from .continuous.routes import Outcome, exact_route, lmi_route, sweep_route
 from .discrete.routes import discrete_precheck, from_continuous
 from .numerics.realization import minimal_realization
+from .numerics.reduction import feedthrough_split
 from .numerics.threads import limit_blas_threads
 from .numerics.verdict import SOLVER_STATUS_MAP, Verdict, map_solver_status
 
@@ -258,6 +260,21 @@ def _name_hidden_mode(c: "Certificate", strict: bool, method: str, solver: Any, 
                                                            else "; certify it with minimal=True"))
 
 
+def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mapping[str, float]) -> None:
+    """Replace a checked certificate by one that also passes a plain check in the given coordinates, if found
+    (:mod:`lmispr.certify.continuous.given`); the record goes to ``evidence["given_refinement"]``."""
+    if "null_dim" in out.evidence:
+        null_dim = int(out.evidence["null_dim"])
+    else:
+        null_dim = int(feedthrough_split(data.D, tol=tols["feedthrough_tol"]).W2.shape[1])
+    P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict, null_dim, tols)
+    out.evidence["given_refinement"] = rec
+    if chk is not None:
+        out.P, out.P_working = P, Pw
+        out.margins.update(chk["margins"])
+        out.evidence.update({k: v for k, v in chk["info"].items() if k != "failures"})
+
+
 def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: Any,
              time_limit: float | None, lmi_max_states: int | None, tolerances: Mapping[str, Any],
              dt: Any = None, minimal: bool = False) -> Certificate:
@@ -312,6 +329,8 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
             base = {k: ev[k] for k in ("exact_test", "riccati", "riccati_check_failures") if k in ev}
             out = lmi_route(data, strict, tols, solver, solver_options, time_limit, base,
                             an if an.holds is not False else None)
+    if out.verdict is Verdict.CERTIFIED and out.P is not None:
+        _refine_given(data, out, strict, tols)
     c = Certificate(verdict=out.verdict, strict=strict, method=method, system=data, P=out.P,
                     margins=dict(out.margins), evidence=dict(out.evidence), solver=dict(out.solver),
                     tolerances=dict(tols), seconds=time.perf_counter() - t0, working=out.working, T=out.T,

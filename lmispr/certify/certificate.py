@@ -24,6 +24,7 @@ import numpy as np
 from ..systems import StateSpaceData, as_real_number
 from .checks.discrete_kyp import check_discrete_kyp_certificate, check_discrete_refutation
 from .checks.kyp import check_certificate, check_refutation
+from .continuous.given import GIVEN_REFINE_MAX_STATES, GIVEN_REFINE_SECONDS
 from .continuous.lmi import LMI_MEMORY_FRACTION
 from .numerics.analysis import DEFAULTS as _EXACT_DEFAULTS
 from .numerics.analysis import merge_tolerances
@@ -41,6 +42,8 @@ DEFAULT_TOLERANCES: Mapping[str, float] = {
     "pr_rtol": 1e-7,
     "lmi_tol": 0.0,
     "lmi_memory_fraction": LMI_MEMORY_FRACTION,
+    "given_refine_max_states": GIVEN_REFINE_MAX_STATES,
+    "given_refine_seconds": GIVEN_REFINE_SECONDS,
 }
 
 

@@ -1,0 +1,211 @@
+"""Refining a strict certificate in the given coordinates, so that a plain double-precision check passes there.
+
+The certifier builds ``P_w`` in its working realization (modal or Schur
+coordinates, well conditioned) and maps it to the user's coordinates as
+``P = T^-T P_w T^-1``. That ``P`` is a certificate of the given system (the
+independent check says so), but a user's plain numpy check
+(:func:`lmispr.certify.checks.plain.plain_kyp_margin`) forms ``P A + A' P`` in
+double precision, and for a lightly damped structure in coordinates of
+condition 1e2 to 1e4 the rounding of that product (of order
+``u ||P|| ||A||``) can exceed the margin of ``P``, which the Riccati
+construction makes small in the *working* metric only.
+
+When that happens and the system is small enough, :func:`refine_in_given`
+solves, in the working realization (where the data are well conditioned),
+the semidefinite program that maximises the margin in the **given** metric::
+
+    max t   s.t.   P_w A_w + A_w' P_w  <=  -t T'T      (D = 0; P_w B_w = C_w')
+                   [[P_w A_w + A_w' P_w, P_w B_w - C_w'], [., -(D + D')]]  <=  -t blkdiag(T'T, I)   (D + D' > 0)
+                   S P_w S <= 2 c I                     (c: the largest eigenvalue of S P_w0 S)
+
+(``S`` the Jacobi scaling of the first certificate ``P_w0``; ``T'T``
+normalised in the scaled coordinates), because ``-(P A + A' P) >= t I`` in
+the given coordinates is ``-(P_w A_w + A_w' P_w) >= t T'T``. The new ``P_w``
+is polished so that ``P B = C'`` holds in both coordinate systems, and it
+replaces the first certificate only when it passes the certifier's
+independent check (:func:`lmispr.certify.checks.kyp.check_certificate`) *and*
+the plain check in the given coordinates; otherwise the first certificate is
+kept. Either way ``evidence["given_refinement"]`` says what was done.
+
+Measured (``python benchmarks/certify_invariance.py given --size full``): on
+the lightly damped structures the given-metric margin is 10 to 100 times the
+first certificate's. It does not always clear the rounding noise: ``P`` is
+pinned, to within the damping, by ``P B = C'`` and the lossless part of the
+dynamics, so ``||P||`` (hence the noise) cannot be reduced, and for
+similarities of condition 1e3 the best margin is still 2 to 25 times below
+the noise of forming ``P A + A' P``. Those certificates stay
+"below the resolution" of a plain check; ``verify(rigorous=True)`` proves
+them instead (:mod:`lmispr.certify.checks.rigorous`).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any, Mapping
+
+import numpy as np
+
+from ...memory import memory_budget
+from ...systems import StateSpaceData, symmetrize
+from ..checks.kyp import check_certificate
+from ..checks.plain import plain_kyp_margin
+from ..numerics.reduction import feedthrough_split, symmetric_correction
+from .lmi import LMI_MEMORY_FRACTION, lmi_resource_estimate
+
+__all__ = ["GIVEN_REFINE_MAX_STATES", "GIVEN_REFINE_SECONDS", "refine_in_given"]
+
+#: The largest state dimension for which the given-coordinates refinement is attempted by default
+#: (tolerance ``given_refine_max_states``; 0 switches it off). Clarabel takes about 0.3 s at n = 21 and
+#: 5 s at n = 42 (measured), growing like n^6.
+GIVEN_REFINE_MAX_STATES = 50
+
+#: The solver's time limit for the refinement (seconds); a timeout keeps the first certificate.
+GIVEN_REFINE_SECONDS = 20.0
+
+
+def _margin_sdp(work: StateSpaceData, T: np.ndarray, P_w0: np.ndarray, zero_D: bool, seconds: float
+                ) -> tuple[np.ndarray | None, dict[str, Any]]:
+    """The given-metric margin-maximising ``P_w`` (None, with the solver's status, when it fails)."""
+    import cvxpy as cp
+
+    Aw, Bw, Cw, Dw = (np.asarray(x, dtype=float) for x in (work.A, work.B, work.C, work.D))
+    n, m = Bw.shape
+    sd = 1.0 / np.sqrt(np.maximum(np.abs(np.diag(P_w0)), 1e-300))
+    W = np.outer(sd, sd)
+    G = symmetrize(T.T @ T)                              # the given metric in working coordinates
+    Gs = W * G                                           # ... in the Jacobi-scaled ones
+    g = float(np.linalg.norm(Gs, 2))
+    if not np.isfinite(g) or g <= 0:
+        return None, {"status": "metric not finite"}
+    Mw = G / g                                           # S Mw S has norm 1
+    cap = float(np.linalg.eigvalsh(symmetrize(W * P_w0))[-1])
+    X = cp.Variable((n, n), symmetric=True)
+    t = cp.Variable()
+    Pv = cp.multiply(W, X)
+    L = Pv @ Aw + Aw.T @ Pv
+    # the LMI congruence-scaled to unit diagonal at the first certificate (its terms span the decades of
+    # the time scales): R' (-L) R >= t R' M R is the same constraint, better conditioned for the solver
+    L0 = P_w0 @ Aw + Aw.T @ P_w0
+    r = 1.0 / np.sqrt(np.maximum(np.abs(np.diag(L0)), 1e-300 + 1e-14 * float(np.max(np.abs(np.diag(L0))))))
+    if zero_D:
+        Rl = np.outer(r, r)
+        cons = [cp.multiply(Rl, 0.5 * (L + L.T)) << -t * (Rl * Mw), Pv @ Bw == Cw.T]
+    else:
+        E = Pv @ Bw - Cw.T
+        K = cp.bmat([[L, E], [E.T, -(Dw + Dw.T)]])
+        Mf = np.block([[Mw, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
+        rd = np.concatenate([r, 1.0 / np.sqrt(np.maximum(np.abs(np.diag(Dw + Dw.T)), 1e-300))])
+        Rl = np.outer(rd, rd)
+        cons = [cp.multiply(Rl, 0.5 * (K + K.T)) << -t * (Rl * Mf)]
+    cons.append(X << 2.0 * cap * np.eye(n))
+    prob = cp.Problem(cp.Maximize(t), cons)
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # an inaccurate solution is judged by the checks below
+            prob.solve(solver="CLARABEL", time_limit=float(seconds), tol_gap_abs=1e-10, tol_gap_rel=1e-10,
+                       tol_feas=1e-10, max_iter=300)
+    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
+        return None, {"status": f"solver error: {exc}"[:200], "seconds": time.perf_counter() - t0}
+    info = {"status": str(prob.status), "seconds": time.perf_counter() - t0,
+            "t": float(t.value) if t.value is not None else float("nan")}
+    if X.value is None or not (t.value is not None and t.value > 0):
+        return None, info
+    return symmetrize(W * X.value), info
+
+
+def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: Any, P: Any, P_working: Any,
+                    strict: bool, null_dim: int, tols: Mapping[str, float]
+                    ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
+    """A certificate that passes a plain check in the given coordinates, when one is found.
+
+    Parameters
+    ----------
+    given, working : StateSpaceData
+        The system as given and the certifier's working realization
+        (``x_given = T x_working``); nothing is done without a working
+        realization.
+    T, P, P_working : array_like
+        The similarity and the checked certificate in both coordinates.
+    strict : bool
+        Only strict certificates are refined.
+    null_dim : int
+        The dimension of the null space of ``D + D'`` (refined when 0, or
+        when ``D = 0``).
+    tols : mapping
+        The certifier's tolerances; ``given_refine_max_states`` bounds ``n``.
+
+    Returns
+    -------
+    P, P_working : numpy.ndarray
+        The certificate to report (the refined one, or the inputs unchanged).
+    record : dict
+        ``evidence["given_refinement"]``: ``plain_before`` (did the first
+        ``P`` pass the plain check), ``attempted``, ``accepted``, the plain
+        ``lambda_max`` before and after, the solver's status and the time, or
+        why it was not attempted.
+    check : dict or None
+        The independent check's ``(margins, info)`` of the accepted
+        certificate (None when the first one is kept).
+
+    Examples
+    --------
+    >>> from lmispr.systems import as_statespace_data
+    >>> s = as_statespace_data(([[-1.0]], [[1.0]], [[2.0]]))
+    >>> P, Pw, rec, chk = refine_in_given(s, None, None, [[2.0]], None, True, 1, {})
+    >>> rec["plain_before"], rec["attempted"]
+    (True, False)
+    """
+    P = np.asarray(P, dtype=float)
+    before = plain_kyp_margin(given.A, given.B, given.C, given.D, P)
+    rec: dict[str, Any] = {"plain_before": bool(before.passes), "plain_lmax_before": before.lmax_kyp,
+                           "attempted": False, "accepted": False}
+    n = given.nstates
+    max_n = int(tols.get("given_refine_max_states", GIVEN_REFINE_MAX_STATES))
+    zero_D = bool(np.all(np.asarray(given.D) == 0))
+    why = None
+    if before.passes:
+        why = "the certificate passes the plain check"
+    elif working is None or T is None or P_working is None:
+        why = "no working realization (P was built in the given coordinates)"
+    elif not strict:
+        why = "only strict certificates are refined"
+    elif not (zero_D or null_dim == 0):
+        why = "D + D' is singular but not zero"
+    elif n > max_n:
+        why = f"n = {n} > given_refine_max_states = {max_n}"
+    else:
+        need = lmi_resource_estimate(n, 0 if zero_D else given.ninputs)["bytes"]
+        budget = memory_budget(tols.get("lmi_memory_fraction", LMI_MEMORY_FRACTION))
+        if need > budget:
+            why = f"the SDP needs about {need / 2**30:.2g} GiB, over the budget of {budget / 2**30:.2g} GiB"
+    if why is not None:
+        rec["not_attempted"] = why
+        return P, P_working, rec, None
+    rec["attempted"] = True
+    T = np.asarray(T, dtype=float)
+    Pw_new, info = _margin_sdp(working, T, np.asarray(P_working, dtype=float), zero_D,
+                               float(tols.get("given_refine_seconds", GIVEN_REFINE_SECONDS)))
+    rec["solver"] = info
+    if Pw_new is None:
+        rec["rejected"] = "the margin SDP returned no positive margin"
+        return P, P_working, rec, None
+    if null_dim:
+        Pw_new = symmetric_correction(Pw_new, working.B, working.C, feedthrough_split(working.D, null_dim).W2)
+    Ti = np.linalg.inv(T)
+    P_new = symmetrize(Ti.T @ Pw_new @ Ti)
+    if null_dim:
+        P_new = symmetric_correction(P_new, given.B, given.C, feedthrough_split(given.D, null_dim).W2)
+    after = plain_kyp_margin(given.A, given.B, given.C, given.D, P_new)
+    rec["plain_lmax_after"] = after.lmax_kyp
+    if not after.passes:
+        rec["rejected"] = "the refined P does not pass the plain check either"
+        return P, P_working, rec, None
+    ok, margins, chk = check_certificate(given, P_new, strict, null_dim, tols, working=working, T=T,
+                                         P_working=Pw_new)
+    if not ok:
+        rec["rejected"] = "the refined P failed the independent check: " + "; ".join(chk.get("failures", []))[:300]
+        return P, P_working, rec, None
+    rec["accepted"] = True
+    return P_new, Pw_new, rec, {"margins": margins, "info": chk}

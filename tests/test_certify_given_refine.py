@@ -1,0 +1,139 @@
+"""The given-coordinates refinement of strict certificates (``lmispr.certify.continuous.given``).
+
+A lightly damped structure moved by a dense similarity of condition 1e2 to 1e3: the certifier's first
+``P`` (built in the modal working realization) is a certificate, but a plain double-precision check in
+the given coordinates does not pass; the margin SDP in the given metric makes one that does. Checked
+against the test suite's own plain check (``tests/plain_kyp.py``, with rounding bounds), the
+certifier's independent check (``verify``) and, where python-flint is installed, 256-bit arithmetic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lmispr.certify import certify_spr
+from lmispr.certify.checks.plain import plain_kyp_margin
+from lmispr.certify.continuous import given as given_mod
+from tests.invariance_corpus import dense_similarity, kyp_system, structure_modal, transform
+from tests.plain_kyp import plain_kyp_check
+
+
+def _moved_structure(seed: int) -> tuple:
+    """The draw of the search that found these cases (7 or 8 modes, m = 2, condition 185 or 196)."""
+    rng = np.random.default_rng(seed)
+    nm, m = int(rng.integers(3, 9)), int(rng.integers(1, 3))
+    cond, dec = float(10 ** rng.uniform(1.5, 3)), float(rng.uniform(1.5, 3))
+    s = structure_modal(nm, m, rng, decades=dec)
+    T, Ti = dense_similarity(s[0].shape[0], cond, rng)
+    return transform(s, T, Ti)
+
+
+@pytest.mark.parametrize("seed", [4, 45])
+def test_refined_certificate_passes_the_plain_check_and_is_verified(seed):
+    sys_ = _moved_structure(seed)
+    A, B, C, D = sys_
+    off = certify_spr(sys_, given_refine_max_states=0)
+    assert off.verdict.value == "certified" and off.verify()
+    rec0 = off.evidence["given_refinement"]
+    assert rec0["plain_before"] is False and rec0["attempted"] is False
+    assert "given_refine_max_states = 0" in rec0["not_attempted"]
+    assert plain_kyp_check(*sys_, off.P).ok is not True          # the first P: below the plain check's resolution
+
+    c = certify_spr(sys_)
+    rec = c.evidence["given_refinement"]
+    assert c.verdict.value == "certified" and rec["attempted"] and rec["accepted"]
+    assert rec["plain_lmax_after"] < 0 < rec["plain_lmax_before"]
+    chk = plain_kyp_check(*sys_, c.P)                            # the test suite's check, with its bounds
+    assert chk.ok is True, chk
+    assert c.verify()
+    # the refined P is the refined P_working mapped by T, and P B = C' holds
+    Ti = np.linalg.inv(c.T)
+    Pg = Ti.T @ c.P_working @ Ti
+    assert np.linalg.norm(Pg - c.P) <= 1e-6 * np.linalg.norm(c.P)
+    assert np.linalg.norm(c.P @ B - C.T) <= 1e-8 * (np.linalg.norm(c.P) * np.linalg.norm(B) + np.linalg.norm(C))
+    # the margin in the given coordinates grew by more than the rounding noise of the first check
+    assert -chk.lmax_kyp > 0.5 * abs(rec0["plain_lmax_before"])
+
+
+def test_refined_certificate_in_exact_arithmetic():
+    flint = pytest.importorskip("flint")
+    sys_ = _moved_structure(4)
+    A, B, C, D = sys_
+    c = certify_spr(sys_)
+    assert c.evidence["given_refinement"]["accepted"]
+    old = flint.ctx.prec
+    flint.ctx.prec = 256
+    try:
+        Aa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in A])
+        Pa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in 0.5 * (c.P + c.P.T)])
+        X = Pa * Aa
+        Q = X + X.transpose()
+        Qf = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
+    finally:
+        flint.ctx.prec = old
+    assert np.linalg.eigvalsh(0.5 * (Qf + Qf.T))[-1] < 0
+    # m = 2 and the rounded C B is not exactly symmetric: no float P satisfies P B = C' exactly, for the
+    # first certificate as for the refined one (a property of the data, which the rigorous check reports)
+    from lmispr.certify.checks.rigorous import rigorous_kyp_check
+
+    assert rigorous_kyp_check(*sys_, c.P).reason == "cb_not_exactly_symmetric"
+
+
+def test_plain_pass_means_no_refinement():
+    rng = np.random.default_rng(3)
+    base = kyp_system(12, 2, rng)
+    T, Ti = dense_similarity(12, 1e2, rng)
+    c = certify_spr(transform(base, T, Ti))
+    rec = c.evidence["given_refinement"]
+    assert c.verdict.value == "certified"
+    assert rec["plain_before"] is True and rec["attempted"] is False and rec["accepted"] is False
+    assert plain_kyp_margin(*transform(base, T, Ti), c.P).passes
+
+
+def test_a_wrong_refinement_is_never_accepted(monkeypatch):
+    """If the SDP returned a P that is not a certificate, the first (checked) certificate is kept."""
+    sys_ = _moved_structure(4)
+    first = certify_spr(sys_, given_refine_max_states=0)
+
+    def tampered(work, T, P_w0, zero_D, seconds):
+        bad = np.array(P_w0, dtype=float)
+        bad[0, 0] *= -1.0                                         # indefinite
+        return bad, {"status": "optimal", "t": 1.0}
+
+    monkeypatch.setattr(given_mod, "_margin_sdp", tampered)
+    c = certify_spr(sys_)
+    rec = c.evidence["given_refinement"]
+    assert rec["attempted"] and not rec["accepted"] and "rejected" in rec
+    assert np.array_equal(c.P, first.P) and c.verify()
+
+
+def test_solver_failure_keeps_the_first_certificate(monkeypatch):
+    sys_ = _moved_structure(45)
+    monkeypatch.setattr(given_mod, "_margin_sdp", lambda *a, **k: (None, {"status": "solver error: test"}))
+    c = certify_spr(sys_)
+    rec = c.evidence["given_refinement"]
+    assert c.verdict.value == "certified" and c.verify()
+    assert rec["attempted"] and not rec["accepted"] and rec["solver"]["status"] == "solver error: test"
+
+
+def test_refinement_skipped_above_the_state_limit_and_for_pr():
+    sys_ = _moved_structure(4)
+    c = certify_spr(sys_, given_refine_max_states=5)
+    assert "> given_refine_max_states = 5" in c.evidence["given_refinement"]["not_attempted"]
+    from lmispr.certify import certify_pr
+
+    p = certify_pr(sys_)
+    rec = p.evidence.get("given_refinement", {})
+    assert not rec.get("accepted", False)
+    with pytest.raises((TypeError, ValueError), match="given_refine_max_states"):
+        certify_spr(sys_, given_refine_max_states=float("nan"))
+
+
+def test_plain_margin_rejects_tampered_and_nonfinite():
+    A, B, C, D = [[-1.0]], [[1.0]], [[2.0]], [[0.0]]
+    assert plain_kyp_margin(A, B, C, D, [[2.0]]).passes
+    assert not plain_kyp_margin(A, B, C, D, [[-2.0]]).passes
+    assert not plain_kyp_margin(A, B, C, D, [[np.nan]]).passes
+    assert plain_kyp_margin(A, B, C, [[1.0]], [[2.0]]).passes      # D = 1: the full KYP block
+    assert not plain_kyp_margin(A, B, C, [[0.1]], [[1.0]]).passes  # [[-2, -1], [-1, -0.2]] is indefinite
