@@ -137,3 +137,20 @@ def test_plain_margin_rejects_tampered_and_nonfinite():
     assert not plain_kyp_margin(A, B, C, D, [[np.nan]]).passes
     assert plain_kyp_margin(A, B, C, [[1.0]], [[2.0]]).passes      # D = 1: the full KYP block
     assert not plain_kyp_margin(A, B, C, [[0.1]], [[1.0]]).passes  # [[-2, -1], [-1, -0.2]] is indefinite
+
+
+def test_refinement_never_loses_certificate_transfers(monkeypatch):
+    sys_ = _moved_structure(4)
+    first = certify_spr(sys_, given_refine_max_states=0)
+    assert first.evidence["certificate_transfers"] is True
+    real = given_mod.check_certificate
+
+    def no_transfer(*a, **k):
+        ok, margins, info = real(*a, **k)
+        return ok, margins, {**info, "certificate_transfers": False}
+
+    monkeypatch.setattr(given_mod, "check_certificate", no_transfer)
+    c = certify_spr(sys_)
+    rec = c.evidence["given_refinement"]
+    assert not rec["accepted"] and "certificate_transfers" in rec["rejected"]
+    assert np.array_equal(c.P, first.P) and c.evidence["certificate_transfers"] is True

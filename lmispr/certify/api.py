@@ -119,6 +119,16 @@ An eigenvalue decidedly in the open right half-plane is REFUTED.
 ``lmi_tol`` (0)
     The LMI's margin ``t*`` must exceed it before its ``P`` is checked (the
     check, not ``t*``, decides).
+``given_refine_max_states`` (50), ``given_refine_seconds`` (20)
+    When a strict certificate built in a working realization does not pass
+    a plain double-precision KYP check in the given coordinates
+    (:func:`lmispr.certify.checks.plain.plain_kyp_margin`), and the system
+    has at most ``given_refine_max_states`` states (0 switches this off), a
+    margin-maximising ``P`` in the given metric is solved for (Clarabel,
+    within ``given_refine_seconds``) and replaces the first certificate
+    only if it passes the independent check and the plain check; see
+    :mod:`lmispr.certify.continuous.given` and
+    ``evidence["given_refinement"]``.
 ``lmi_memory_fraction`` (0.25)
     The LMI's memory budget as a fraction of the physical memory (at most
     half of what an address-space limit ``RLIMIT_AS`` leaves). Before any
@@ -267,7 +277,8 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
         null_dim = int(out.evidence["null_dim"])
     else:
         null_dim = int(feedthrough_split(data.D, tol=tols["feedthrough_tol"]).W2.shape[1])
-    P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict, null_dim, tols)
+    P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict, null_dim, tols,
+                                      keep_transfer=bool(out.evidence.get("certificate_transfers", False)))
     out.evidence["given_refinement"] = rec
     if chk is not None:
         out.P, out.P_working = P, Pw

@@ -24,7 +24,8 @@ the given coordinates is ``-(P_w A_w + A_w' P_w) >= t T'T``. The new ``P_w``
 is polished so that ``P B = C'`` holds in both coordinate systems, and it
 replaces the first certificate only when it passes the certifier's
 independent check (:func:`lmispr.certify.checks.kyp.check_certificate`) *and*
-the plain check in the given coordinates; otherwise the first certificate is
+the plain check in the given coordinates, and keeps ``certificate_transfers``
+True if the first one had it; otherwise the first certificate is
 kept. Either way ``evidence["given_refinement"]`` says what was done.
 
 Measured (``python benchmarks/certify_invariance.py given --size full``): on
@@ -116,7 +117,7 @@ def _margin_sdp(work: StateSpaceData, T: np.ndarray, P_w0: np.ndarray, zero_D: b
 
 
 def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: Any, P: Any, P_working: Any,
-                    strict: bool, null_dim: int, tols: Mapping[str, float]
+                    strict: bool, null_dim: int, tols: Mapping[str, float], *, keep_transfer: bool = False
                     ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
     """A certificate that passes a plain check in the given coordinates, when one is found.
 
@@ -135,6 +136,10 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         when ``D = 0``).
     tols : mapping
         The certifier's tolerances; ``given_refine_max_states`` bounds ``n``.
+    keep_transfer : bool
+        The first certificate has ``certificate_transfers`` True: a refined one
+        must keep it (the working certificate then proves SPR of the given
+        system with the similarity's error accounted for).
 
     Returns
     -------
@@ -206,6 +211,10 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
                                          P_working=Pw_new)
     if not ok:
         rec["rejected"] = "the refined P failed the independent check: " + "; ".join(chk.get("failures", []))[:300]
+        return P, P_working, rec, None
+    if keep_transfer and strict and not chk.get("certificate_transfers", False):
+        rec["rejected"] = ("the refined working certificate does not transfer to the given system "
+                           "(certificate_transfers would go from True to False)")
         return P, P_working, rec, None
     rec["accepted"] = True
     return P_new, Pw_new, rec, {"margins": margins, "info": chk}
