@@ -33,7 +33,7 @@ class PlainMargin:
     ----------
     passes : bool
         ``lambda_min(P) > 0``, ``lambda_max`` of the KYP matrix ``< 0`` and, for
-        ``D = 0``, the equality residual at most :data:`PLAIN_EQ_RTOL`, all as
+        ``D = 0``, the equality residual at most ``PLAIN_EQ_RTOL`` (1e-8), all as
         computed in double precision.
     lmin_P, lmax_kyp : float
         The computed extreme eigenvalues (for ``D = 0`` the KYP matrix is
