@@ -36,7 +36,7 @@ def test_refined_certificate_passes_the_plain_check_and_is_verified(seed):
     off = certify_spr(sys_, given_refine_max_states=0)
     assert off.verdict.value == "certified" and off.verify()
     rec0 = off.evidence["given_refinement"]
-    assert rec0["plain_before"] is False and rec0["attempted"] is False
+    assert rec0["plain_before"] is None and rec0["attempted"] is False       # not even the plain check ran
     assert "given_refine_max_states = 0" in rec0["not_attempted"]
     assert plain_kyp_check(*sys_, off.P).ok is not True          # the first P: below the plain check's resolution
 
@@ -53,7 +53,7 @@ def test_refined_certificate_passes_the_plain_check_and_is_verified(seed):
     assert np.linalg.norm(Pg - c.P) <= 1e-6 * np.linalg.norm(c.P)
     assert np.linalg.norm(c.P @ B - C.T) <= 1e-8 * (np.linalg.norm(c.P) * np.linalg.norm(B) + np.linalg.norm(C))
     # the margin in the given coordinates grew by more than the rounding noise of the first check
-    assert -chk.lmax_kyp > 0.5 * abs(rec0["plain_lmax_before"])
+    assert -chk.lmax_kyp > 0.5 * abs(rec["plain_lmax_before"])
 
 
 def test_refined_certificate_in_exact_arithmetic():

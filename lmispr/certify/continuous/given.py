@@ -147,7 +147,9 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         The certificate to report (the refined one, or the inputs unchanged).
     record : dict
         ``evidence["given_refinement"]``: ``plain_before`` (did the first
-        ``P`` pass the plain check), ``attempted``, ``accepted``, the plain
+        ``P`` pass the plain check; None when it was not run, because nothing
+        could follow: no working realization, not strict, ``n`` over the
+        limit), ``attempted``, ``accepted``, the plain
         ``lambda_max`` before and after, the solver's status and the time, or
         why it was not attempted.
     check : dict or None
@@ -159,20 +161,17 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     >>> from lmispr.systems import as_statespace_data
     >>> s = as_statespace_data(([[-1.0]], [[1.0]], [[2.0]]))
     >>> P, Pw, rec, chk = refine_in_given(s, None, None, [[2.0]], None, True, 1, {})
-    >>> rec["plain_before"], rec["attempted"]
-    (True, False)
+    >>> rec["plain_before"], rec["attempted"], rec["not_attempted"]
+    (None, False, 'no working realization (P was built in the given coordinates)')
     """
     P = np.asarray(P, dtype=float)
-    before = plain_kyp_margin(given.A, given.B, given.C, given.D, P)
-    rec: dict[str, Any] = {"plain_before": bool(before.passes), "plain_lmax_before": before.lmax_kyp,
-                           "attempted": False, "accepted": False}
+    rec: dict[str, Any] = {"plain_before": None, "attempted": False, "accepted": False}
     n = given.nstates
     max_n = int(tols.get("given_refine_max_states", GIVEN_REFINE_MAX_STATES))
     zero_D = bool(np.all(np.asarray(given.D) == 0))
     why = None
-    if before.passes:
-        why = "the certificate passes the plain check"
-    elif working is None or T is None or P_working is None:
+    # the structural reasons first: the plain check itself costs O(n^3), not spent where nothing follows
+    if working is None or T is None or P_working is None:
         why = "no working realization (P was built in the given coordinates)"
     elif not strict:
         why = "only strict certificates are refined"
@@ -181,10 +180,16 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     elif n > max_n:
         why = f"n = {n} > given_refine_max_states = {max_n}"
     else:
-        need = lmi_resource_estimate(n, 0 if zero_D else given.ninputs)["bytes"]
-        budget = memory_budget(tols.get("lmi_memory_fraction", LMI_MEMORY_FRACTION))
-        if need > budget:
-            why = f"the SDP needs about {need / 2**30:.2g} GiB, over the budget of {budget / 2**30:.2g} GiB"
+        before = plain_kyp_margin(given.A, given.B, given.C, given.D, P)
+        rec.update(plain_before=bool(before.passes), plain_lmax_before=before.lmax_kyp)
+        if before.passes:
+            why = "the certificate passes the plain check"
+        else:
+            need = lmi_resource_estimate(n, 0 if zero_D else given.ninputs)["bytes"]
+            budget = memory_budget(tols.get("lmi_memory_fraction", LMI_MEMORY_FRACTION))
+            if need > budget:
+                why = (f"the SDP needs about {need / 2**30:.2g} GiB, over the budget of "
+                       f"{budget / 2**30:.2g} GiB")
     if why is not None:
         rec["not_attempted"] = why
         return P, P_working, rec, None
