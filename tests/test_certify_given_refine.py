@@ -154,3 +154,19 @@ def test_refinement_never_loses_certificate_transfers(monkeypatch):
     rec = c.evidence["given_refinement"]
     assert not rec["accepted"] and "certificate_transfers" in rec["rejected"]
     assert np.array_equal(c.P, first.P) and c.evidence["certificate_transfers"] is True
+
+
+def test_refinement_with_feedthrough_in_coordinates_of_condition_1e6():
+    """``D + D' > 0``: the full KYP block in the given metric (a corpus case whose first P is below resolution)."""
+    from tests.invariance_corpus import corpus
+
+    case = next(c for c in corpus("full") if c.name == "kyp-n20-m2-D-c1e+06-1")
+    A, B, C, D = case.sys
+    assert np.all(np.linalg.eigvalsh(D + D.T) > 0)
+    off = certify_spr(case.sys, given_refine_max_states=0)
+    assert off.verdict.value == "certified" and plain_kyp_check(*case.sys, off.P).ok is not True
+    c = certify_spr(case.sys)
+    rec = c.evidence["given_refinement"]
+    assert rec["accepted"] and c.verify()
+    chk = plain_kyp_check(*case.sys, c.P)
+    assert chk.ok is True, chk
