@@ -2,7 +2,8 @@
 design and full-model verification, time and peak memory.
 
 Run: python benchmarks/fe_scale.py [--dof 1000 10000 100000] [--repeat 3] [--out benchmarks/results/fe_scale.jsonl]
-                                   [--figure docs/figures/fe_scale.png]
+                                   [--figure PNG  (default: docs/figures/fe_scale.png for the default --out,
+                                                   else the --out path with .png)]
      python benchmarks/fe_scale.py --plot-only
 
 Every (stage, size) point runs in a **child process** (``--point STAGE DOF``)
@@ -301,7 +302,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cap", type=float, default=1200.0)
     ap.add_argument("--out", default=str(HERE / "results" / "fe_scale.jsonl"))
-    ap.add_argument("--figure", default=str(HERE.parent / "docs" / "figures" / "fe_scale.png"))
+    ap.add_argument("--figure", default=None,
+                    help="default: docs/figures/fe_scale.png for the default --out, else the --out path with .png")
     ap.add_argument("--plot-only", action="store_true")
     ap.add_argument("--point", nargs=2, metavar=("STAGE", "DOF"))
     ap.add_argument("--structure", "--model", dest="structure", default="beam", choices=STRUCTURES,
@@ -327,7 +329,10 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         latest[(r["stage"], r["dof"], _structure(r))] = r
     rows = list(latest.values())
-    slopes = _plot(rows, Path(a.figure))
+    default_out = Path(a.out).resolve() == (HERE / "results" / "fe_scale.jsonl").resolve()
+    figure = Path(a.figure) if a.figure else (HERE.parent / "docs" / "figures" / "fe_scale.png" if default_out
+                                              else out.with_suffix(".png"))
+    slopes = _plot(rows, figure)
     print(_table(rows, slopes))
     return 0
 
