@@ -108,7 +108,7 @@ def _model(structure: str, dof: int, nc: bool = False):
     return fe_plate(n)
 
 
-def _point(stage: str, dof: int, repeat: int, structure: str = "beam") -> dict:
+def _point(stage: str, dof: int, repeat: int, structure: str = "beam", split_k: int | None = None) -> dict:
     import numpy as np
 
     import lmispr
@@ -176,9 +176,12 @@ def _point(stage: str, dof: int, repeat: int, structure: str = "beam") -> dict:
                    "J2_seconds": j2.seconds, "J2_method": j2.method}
         elif stage in ("j2_adi", "j2_quad", "j2_split"):
             j2 = full_model_h2(model, ctrl[:3], Kp=ctrl[3],
-                               method={"j2_adi": "adi", "j2_quad": "quadrature", "j2_split": "split"}[stage])
+                               method={"j2_adi": "adi", "j2_quad": "quadrature", "j2_split": "split"}[stage],
+                               split_options=None if split_k is None else {"k": int(split_k)})
             out = {"J2_full": j2.J2, "J2_error": j2.error, "J2_evaluations": j2.evaluations,
                    "J2_message": j2.message}
+            if split_k is not None and stage == "j2_split":
+                out["split_k"] = int(split_k)
         elif stage == "j2_dense":
             out = {"J2_full": dense_reference_h2(model, ctrl[:3], Kp=ctrl[3], max_dof=2000)}
         return out
@@ -196,10 +199,10 @@ def _point(stage: str, dof: int, repeat: int, structure: str = "beam") -> dict:
 
 
 def _run_child(stage: str, dof: int, repeat: int, cap: float, structure: str = "beam",
-               threads: int | None = None) -> dict:
+               threads: int | None = None, split_k: int | None = None) -> dict:
     la0 = os.getloadavg()[0]
     cmd = [sys.executable, str(Path(__file__).resolve()), "--point", stage, str(dof), "--repeat", str(repeat),
-           "--structure", structure]
+           "--structure", structure] + ([] if split_k is None else ["--split-k", str(split_k)])
     env = {**os.environ, "PYTHONPATH": str(HERE.parent) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     if threads:
         env.update(OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
@@ -309,9 +312,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--structure", "--model", dest="structure", default="beam", choices=STRUCTURES,
                     help="beam (fe_beam, default), truss (fe_truss) or plate (fe_plate, well-conditioned at 10^5)")
     ap.add_argument("--blas-threads", type=int, default=None)
+    ap.add_argument("--split-k", type=int, default=None, help="modes of the j2_split stage (default: split_h2's 32)")
     a = ap.parse_args(argv)
     if a.point:
-        print(json.dumps(_point(a.point[0], int(a.point[1]), a.repeat, a.structure)))
+        print(json.dumps(_point(a.point[0], int(a.point[1]), a.repeat, a.structure, a.split_k)))
         return 0
     out = Path(a.out)
     if not a.plot_only:
@@ -319,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         for dof in a.dof:
             for st in a.stages:
-                row = _run_child(st, dof, a.repeat, a.cap, a.structure, a.blas_threads)
+                row = _run_child(st, dof, a.repeat, a.cap, a.structure, a.blas_threads, a.split_k)
                 print(json.dumps(row), flush=True)
                 rows.append(row)
                 with out.open("a") as f:
