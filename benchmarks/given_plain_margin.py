@@ -35,22 +35,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-
-def exact_lyapunov_lmax(A: np.ndarray, P: np.ndarray) -> float:
-    """``lambda_max(P A + A' P)`` with the product formed in 256-bit ball arithmetic and rounded once."""
-    import flint
-
-    old = flint.ctx.prec
-    flint.ctx.prec = 256
-    try:
-        Aa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in A])
-        Pa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in P])
-        X = Pa * Aa
-        Q = X + X.transpose()
-        Qf = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
-    finally:
-        flint.ctx.prec = old
-    return float(np.linalg.eigvalsh(0.5 * (Qf + Qf.T))[-1])
+from plain_kyp import exact_lyapunov_lmax  # noqa: E402  (tests/plain_kyp.py)
 
 
 def max_margin_working(r) -> np.ndarray | None:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PlainCheck", "plain_kyp_check"]
+__all__ = ["PlainCheck", "plain_kyp_check", "exact_lyapunov_lmax"]
 
 U = float(np.finfo(float).eps) / 2.0
 
@@ -88,3 +88,20 @@ def plain_kyp_check(A, B, C, D, P, *, eq_rtol: float = 1e-8) -> PlainCheck:
         return PlainCheck(True, **out)
     return PlainCheck(None, failure=("lambda_min(P)" if not lP > 0 else "lambda_max of the KYP matrix")
                       + " is within the rounding bound of the check", **out)
+
+
+def exact_lyapunov_lmax(A: np.ndarray, P: np.ndarray) -> float:
+    """``lambda_max(P A + A' P)`` with the product formed in 256-bit ball arithmetic and rounded once."""
+    import flint
+
+    old = flint.ctx.prec
+    flint.ctx.prec = 256
+    try:
+        Aa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in A])
+        Pa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in P])
+        X = Pa * Aa
+        Q = X + X.transpose()
+        Qf = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
+    finally:
+        flint.ctx.prec = old
+    return float(np.linalg.eigvalsh(0.5 * (Qf + Qf.T))[-1])

@@ -16,7 +16,7 @@ from lmispr.certify import certify_spr
 from lmispr.certify.checks.plain import plain_kyp_margin
 from lmispr.certify.continuous import given as given_mod
 from tests.invariance_corpus import dense_similarity, kyp_system, structure_modal, transform
-from tests.plain_kyp import plain_kyp_check
+from tests.plain_kyp import exact_lyapunov_lmax, plain_kyp_check
 
 
 def _moved_structure(seed: int) -> tuple:
@@ -57,22 +57,12 @@ def test_refined_certificate_passes_the_plain_check_and_is_verified(seed):
 
 
 def test_refined_certificate_in_exact_arithmetic():
-    flint = pytest.importorskip("flint")
+    pytest.importorskip("flint")
     sys_ = _moved_structure(4)
     A, B, C, D = sys_
     c = certify_spr(sys_)
     assert c.evidence["given_refinement"]["accepted"]
-    old = flint.ctx.prec
-    flint.ctx.prec = 256
-    try:
-        Aa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in A])
-        Pa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in 0.5 * (c.P + c.P.T)])
-        X = Pa * Aa
-        Q = X + X.transpose()
-        Qf = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
-    finally:
-        flint.ctx.prec = old
-    assert np.linalg.eigvalsh(0.5 * (Qf + Qf.T))[-1] < 0
+    assert exact_lyapunov_lmax(A, 0.5 * (c.P + c.P.T)) < 0
     # m = 2 and the rounded C B is not exactly symmetric: no float P satisfies P B = C' exactly, for the
     # first certificate as for the refined one (a property of the data, which the rigorous check reports)
     from lmispr.certify.checks.rigorous import rigorous_kyp_check

@@ -180,7 +180,6 @@ from .continuous.lmi import LMI_MEMORY_FRACTION, check_solver, dense_resource_es
 from .continuous.routes import Outcome, exact_route, lmi_route, sweep_route
 from .discrete.routes import discrete_precheck, from_continuous
 from .numerics.realization import minimal_realization
-from .numerics.reduction import feedthrough_split
 from .numerics.threads import limit_blas_threads
 from .numerics.verdict import SOLVER_STATUS_MAP, Verdict, map_solver_status
 
@@ -273,11 +272,9 @@ def _name_hidden_mode(c: "Certificate", strict: bool, method: str, solver: Any, 
 def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mapping[str, float]) -> None:
     """Replace a checked certificate by one that also passes a plain check in the given coordinates, if found
     (:mod:`lmispr.certify.continuous.given`); the record goes to ``evidence["given_refinement"]``."""
-    if "null_dim" in out.evidence:
-        null_dim = int(out.evidence["null_dim"])
-    else:
-        null_dim = int(feedthrough_split(data.D, tol=tols["feedthrough_tol"]).W2.shape[1])
-    P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict, null_dim, tols,
+    null_dim = out.evidence.get("null_dim")              # set by every check of a working-realization certificate
+    P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict,
+                                      None if null_dim is None else int(null_dim), tols,
                                       keep_transfer=bool(out.evidence.get("certificate_transfers", False)))
     out.evidence["given_refinement"] = rec
     if chk is not None:

@@ -51,7 +51,7 @@ from ...memory import memory_budget
 from ...systems import StateSpaceData, symmetrize
 from ..checks.kyp import check_certificate
 from ..checks.plain import plain_kyp_margin
-from ..numerics.reduction import feedthrough_split, symmetric_correction
+from ..numerics.reduction import polish_equality
 from .lmi import LMI_MEMORY_FRACTION, lmi_resource_estimate
 
 __all__ = ["GIVEN_REFINE_MAX_STATES", "GIVEN_REFINE_SECONDS", "refine_in_given"]
@@ -117,7 +117,7 @@ def _margin_sdp(work: StateSpaceData, T: np.ndarray, P_w0: np.ndarray, zero_D: b
 
 
 def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: Any, P: Any, P_working: Any,
-                    strict: bool, null_dim: int, tols: Mapping[str, float], *, keep_transfer: bool = False
+                    strict: bool, null_dim: int | None, tols: Mapping[str, float], *, keep_transfer: bool = False
                     ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
     """A certificate that passes a plain check in the given coordinates, when one is found.
 
@@ -131,9 +131,10 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         The similarity and the checked certificate in both coordinates.
     strict : bool
         Only strict certificates are refined.
-    null_dim : int
-        The dimension of the null space of ``D + D'`` (refined when 0, or
-        when ``D = 0``).
+    null_dim : int or None
+        The dimension of the null space of ``D + D'`` the certificate was
+        checked with (refined when 0, or when ``D = 0``; None: not known, not
+        refined).
     tols : mapping
         The certifier's tolerances; ``given_refine_max_states`` bounds ``n``.
     keep_transfer : bool
@@ -171,7 +172,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     zero_D = bool(np.all(np.asarray(given.D) == 0))
     why = None
     # the structural reasons first: the plain check itself costs O(n^3), not spent where nothing follows
-    if working is None or T is None or P_working is None:
+    if working is None or T is None or P_working is None or null_dim is None:
         why = "no working realization (P was built in the given coordinates)"
     elif not strict:
         why = "only strict certificates are refined"
@@ -201,12 +202,9 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     if Pw_new is None:
         rec["rejected"] = "the margin SDP returned no positive margin"
         return P, P_working, rec, None
-    if null_dim:
-        Pw_new = symmetric_correction(Pw_new, working.B, working.C, feedthrough_split(working.D, null_dim).W2)
+    Pw_new = polish_equality(Pw_new, working, null_dim)
     Ti = np.linalg.inv(T)
-    P_new = symmetrize(Ti.T @ Pw_new @ Ti)
-    if null_dim:
-        P_new = symmetric_correction(P_new, given.B, given.C, feedthrough_split(given.D, null_dim).W2)
+    P_new = polish_equality(symmetrize(Ti.T @ Pw_new @ Ti), given, null_dim)
     after = plain_kyp_margin(given.A, given.B, given.C, given.D, P_new)
     rec["plain_lmax_after"] = after.lmax_kyp
     if not after.passes:

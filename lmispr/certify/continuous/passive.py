@@ -51,7 +51,7 @@ from ..checks.kyp import cb_uncertainty
 from ..numerics.decisions import DECISION_FACTOR, EPS, gamma, norm_bound
 from .exact import _pr_analysis, _spr_analysis
 from ..numerics.markov import cb_definiteness, cb_symmetry
-from ..numerics.reduction import feedthrough_split, spr_reduction, symmetric_correction
+from ..numerics.reduction import feedthrough_split, polish_equality, spr_reduction, symmetric_correction
 from .riccati import certificate_to_given, strict_working_certificate
 from ..numerics.working import WorkingRealization, working_realization
 
@@ -417,7 +417,7 @@ def pr_working_certificate(work: WorkingRealization, tols: dict[str, float], del
     if k:
         # the blocks meet (P B - C') W2 = 0 each to their own rounding; polish the assembled P as one
         # (a correction at that level is far inside the non-strict slack pr_rtol of the check)
-        P = symmetric_correction(P, W.B, W.C, feedthrough_split(W.D, k).W2)
+        P = polish_equality(P, W, k)
     return P, msg, None
 
 

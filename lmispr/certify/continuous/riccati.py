@@ -23,7 +23,7 @@ import scipy.linalg as sla
 from ...systems import symmetrize
 from ..numerics.analysis import AxisTest, _Analysis, _result
 from .exact import _spr_analysis
-from ..numerics.reduction import feedthrough_split, symmetric_correction
+from ..numerics.reduction import polish_equality
 from .subspace import stable_subspace_from_eigenvalues
 
 __all__ = [
@@ -164,11 +164,7 @@ def _diagonal_lyapunov(T: np.ndarray, W: np.ndarray) -> np.ndarray | None:
 
 def _finish_P(an: _Analysis, Ps: np.ndarray, null_dim: int) -> np.ndarray:
     """Map a scaled certificate to the working realization and polish ``(P B - C') W2 = 0`` there."""
-    P = an.scaling.P_to_original(Ps)
-    if null_dim and P.size:
-        d = an.data
-        P = symmetric_correction(P, d.B, d.C, feedthrough_split(d.D, null_dim).W2)
-    return P
+    return polish_equality(an.scaling.P_to_original(Ps), an.data, null_dim)
 
 
 def strict_working_certificate(an: _Analysis) -> tuple[np.ndarray | None, str]:
@@ -203,10 +199,7 @@ def certificate_to_given(an: _Analysis, P_w: np.ndarray) -> np.ndarray:
     2.0
     """
     P = an.work.P_to_given(P_w)
-    if an.null_dim and P.size and not an.work.identity:
-        g = an.given
-        P = symmetric_correction(P, g.B, g.C, feedthrough_split(g.D, an.null_dim).W2)
-    return P
+    return P if an.work.identity else polish_equality(P, an.given, an.null_dim)
 
 
 def spr_riccati(sys: Any, **tolerances: float) -> tuple[AxisTest, np.ndarray | None]:

@@ -24,7 +24,7 @@ from ..numerics.conditions import _pr_necessary, necessary_conditions
 from .exact import _pr_analysis, _spr_analysis
 from .lmi import LMI_MEMORY_FRACTION, lmi_resource_estimate, memory_budget, solve_kyp_lmi
 from .passive import _hurwitz_blocks, cb_allowance, modal_terms_certificate, pr_working_certificate
-from ..numerics.reduction import feedthrough_split, symmetric_correction
+from ..numerics.reduction import feedthrough_split, polish_equality
 from .riccati import certificate_to_given, strict_working_certificate
 from ..numerics.sweep import _pr_violation, sweep_test
 from ..numerics.verdict import Verdict, map_solver_status
@@ -283,10 +283,7 @@ def lmi_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float], sol
     mapped = map_solver_status(res.status)
     ev["lmi_t"] = res.t
     if mapped is None and res.P is not None and res.t > tols["lmi_tol"]:
-        P_w = sc.P_to_original(res.P)
-        if null_dim:
-            W = an.data
-            P_w = symmetric_correction(P_w, W.B, W.C, feedthrough_split(W.D, null_dim).W2)
+        P_w = polish_equality(sc.P_to_original(res.P), an.data, null_dim)
         out, fails = _certified(an, P_w, strict, tols, ev, info)
         if out is not None:
             return out

@@ -93,6 +93,7 @@ __all__ = [
     "FeedthroughSplit",
     "feedthrough_split",
     "symmetric_correction",
+    "polish_equality",
     "SPRReduction",
     "spr_reduction",
 ]
@@ -206,6 +207,25 @@ def symmetric_correction(P: Any, B: Any, C: Any, W2: Any | None = None) -> np.nd
     G = F - U @ (U.T @ F)                      # (I - U U') F
     Delta = U @ S @ U.T + G @ U.T + U @ G.T
     return symmetrize(P - Delta)
+
+
+def polish_equality(P: Any, sys: Any, null_dim: int) -> np.ndarray:
+    """``P`` polished so that ``(P B - C') W2 = 0`` on the ``null_dim``-dimensional null space of ``D + D'``.
+
+    :func:`symmetric_correction` with ``W2`` from :func:`feedthrough_split`
+    of ``sys.D``; ``P`` itself (as an array) when ``null_dim`` is 0.
+
+    Examples
+    --------
+    >>> from lmispr.systems import as_statespace_data
+    >>> s = as_statespace_data(([[-1.0]], [[1.0]], [[2.0]]))
+    >>> polish_equality(np.array([[1.5]]), s, 1).tolist()
+    [[2.0]]
+    """
+    P = np.asarray(P, dtype=float)
+    if not null_dim or not P.size:
+        return P
+    return symmetric_correction(P, sys.B, sys.C, feedthrough_split(sys.D, null_dim).W2)
 
 
 @dataclass(frozen=True)
