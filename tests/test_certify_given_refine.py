@@ -86,7 +86,7 @@ def test_a_wrong_refinement_is_never_accepted(monkeypatch):
     sys_ = _moved_structure(4)
     first = certify_spr(sys_, given_refine_max_states=0)
 
-    def tampered(work, T, P_w0, zero_D, seconds):
+    def tampered(work, T, P_w0, zero_D, seconds, solvers=("CLARABEL",)):
         bad = np.array(P_w0, dtype=float)
         bad[0, 0] *= -1.0                                         # indefinite
         return bad, {"status": "optimal", "t": 1.0}

@@ -119,13 +119,14 @@ An eigenvalue decidedly in the open right half-plane is REFUTED.
 ``lmi_tol`` (0)
     The LMI's margin ``t*`` must exceed it before its ``P`` is checked (the
     check, not ``t*``, decides).
-``given_refine_max_states`` (50), ``given_refine_seconds`` (20)
+``given_refine_max_states`` (150), ``given_refine_seconds`` (5)
     When a strict certificate built in a working realization does not pass
     a plain double-precision KYP check in the given coordinates
     (:func:`lmispr.certify.checks.plain.plain_kyp_margin`), and the system
     has at most ``given_refine_max_states`` states (0 switches this off), a
-    margin-maximising ``P`` in the given metric is solved for (Clarabel,
-    within ``given_refine_seconds``) and replaces the first certificate
+    margin-maximising ``P`` in the given metric is solved for (Clarabel up to
+    30 states, SCS above; within ``given_refine_seconds`` in all) and
+    replaces the first certificate
     only if it passes the independent check and the plain check; see
     :mod:`lmispr.certify.continuous.given` and
     ``evidence["given_refinement"]``.

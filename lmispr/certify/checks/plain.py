@@ -10,6 +10,13 @@ and runs the obvious check in the coordinates they gave see it pass? The
 certifier uses it to decide when to refine ``P`` in the given coordinates
 (:mod:`lmispr.certify.continuous.given`) and reports it in
 ``evidence["given_refinement"]``.
+
+:func:`rounding_units` says *why* such a check can fail for a valid
+certificate: it measures the given-coordinates margin of ``P`` in units of the
+rounding of the products that form the KYP matrix, computed without forming
+that matrix in the given coordinates (from the working realization, where it
+is well conditioned). Below 1, a single rounding of relative size ``u`` in
+each product ``P_ik A_kj`` can move the computed ``lambda_max`` across 0.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PlainMargin", "plain_kyp_margin"]
+__all__ = ["PlainMargin", "plain_kyp_margin", "rounding_units", "rounding_weights"]
 
 #: The relative residual ``||P B - C'|| / (||P|| ||B|| + ||C||)`` a plain check accepts for ``D = 0``.
 PLAIN_EQ_RTOL = 1e-8
@@ -91,3 +98,123 @@ def plain_kyp_margin(A: Any, B: Any, C: Any, D: Any, P: Any) -> PlainMargin:
         res = 0.0
         ok = lP > 0 and lM < 0
     return PlainMargin(bool(ok), lP, lM, res)
+
+
+#: The unit roundoff of IEEE double precision.
+_U = float(np.finfo(float).eps) / 2.0
+
+
+def rounding_units(given: Any, P: Any, working: Any, T: Any, P_working: Any) -> float | None:
+    """The given-coordinates margin of a certificate in units of the rounding of its KYP matrix.
+
+    For ``D = 0`` the KYP matrix is ``L = P A + A' P`` (for ``D + D' > 0``, the
+    full block). Forming ``P A`` in double precision perturbs entry ``(i, j)``
+    by up to a small multiple of ``u (|P| |A|)_ij`` (``u = 2^-53``). With ``N``
+    the nonnegative matrix of those magnitudes (``|P||A| + (|P||A|)'``, and for
+    the full block ``|P||B| + |C'|`` and ``|D| + |D'|``) and ``W = diag(N 1)``
+    (so that ``|x' E x| <= c x' W x`` for every perturbation ``|E| <= c N``),
+    the returned number is
+
+        ``rho = lambda_min(W^-1/2 (-M) W^-1/2) / u``,
+
+    the margin of ``-M`` in the metric of its own rounding. It is computed
+    without forming ``M`` in the given coordinates: ``-M = T^-T (-M_w) T^-1``
+    with ``M_w`` the KYP matrix of ``P_working`` in the working realization
+    (``x_given = T x_working``), so ``rho u = 1 / sigma_max(W^1/2 T R^-1)^2``
+    with ``-M_w = R' R`` (a Cholesky factor of the Jacobi-scaled matrix).
+
+    What it says. Forming ``M`` (two products, a sum and the symmetrisation)
+    perturbs it by ``E`` with ``|E| <= (gamma_n + 2u) N`` entrywise, so
+    ``|x' E x| <= (gamma_n + 2u) x' W x``: when ``rho`` exceeds ``n + 2`` (and
+    the margin also exceeds the eigenvalue solver's backward error, of order
+    ``n u ||M||``), a double-precision check in the given coordinates passes
+    whatever the order of summation. Well below 1, roundings of relative size
+    ``u`` in the products can move the computed ``lambda_max`` across 0, and
+    even rounding an exact certificate to doubles can break it: the plain
+    check then passes or fails by chance (``verify(rigorous=True)`` decides
+    for the stored floats). In between, it usually passes, because the error
+    seen by the top eigenvector is far below the worst case.
+
+    Parameters
+    ----------
+    given, working : StateSpaceData
+        The system as given and in the working realization.
+    P, P_working : array_like
+        The certificate in both coordinate systems.
+    T : array_like
+        The similarity, ``x_given = T x_working``.
+
+    Returns
+    -------
+    float or None
+        ``rho``; None when the working KYP matrix is not numerically negative
+        definite (a non-strict certificate, or ``D + D'`` singular but not 0),
+        or the data are not finite.
+
+    Examples
+    --------
+    >>> from lmispr.systems import as_statespace_data
+    >>> g = as_statespace_data(([[-1.0]], [[1.0]], [[2.0]]))
+    >>> rho = rounding_units(g, [[2.0]], g, [[1.0]], [[2.0]])
+    >>> bool(rho > 1e15)                        # -2 P A = 4: 4 / (4 u) = 1 / u
+    True
+    """
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (given.A, given.B, given.C, given.D))
+    Aw, Bw, Cw = (np.asarray(x, dtype=float) for x in (working.A, working.B, working.C))
+    P, Pw, T = (np.asarray(x, dtype=float) for x in (P, P_working, T))
+    n, m = B.shape
+    if not all(np.all(np.isfinite(x)) for x in (P, Pw, T)):
+        return None
+    Pw = 0.5 * (Pw + Pw.T)
+    Lw = Pw @ Aw + Aw.T @ Pw
+    if np.all(D == 0):
+        Mw = Lw
+    else:
+        Ew = Pw @ Bw - Cw.T
+        Mw = np.block([[Lw, Ew], [Ew.T, -(D + D.T)]])
+    w, K = rounding_weights(A, B, C, D, P, T)
+    Mw = -0.5 * (Mw + Mw.T)
+    dg = np.diag(Mw)
+    if not np.all(dg > 0):
+        return None
+    s = 1.0 / np.sqrt(dg)
+    try:
+        R = np.linalg.cholesky(s[:, None] * Mw * s[None, :]).T      # S (-M_w) S = R' R
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(w)) or not np.all(w > 0):
+        return None
+    from scipy.linalg import solve_triangular
+
+    # -M_w = (R S^-1)' (R S^-1): Y = W^1/2 K S R^-1
+    Y = solve_triangular(R, ((np.sqrt(w)[:, None] * K) * s[None, :]).T, trans="T", lower=False).T
+    smax = float(np.linalg.norm(Y, 2))
+    if not np.isfinite(smax) or smax <= 0:
+        return None
+    return 1.0 / (_U * smax * smax)
+
+
+def rounding_weights(A: Any, B: Any, C: Any, D: Any, P: Any, T: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The diagonal metric of the rounding of the KYP matrix of ``P``, and the map from working coordinates.
+
+    Returns ``w = N 1`` (the row sums of the magnitudes ``N`` of the products
+    forming the KYP matrix; see :func:`rounding_units`) and ``K``: ``T`` for
+    ``D = 0``, ``blkdiag(T, I)`` for the full block. The metric of the rounding
+    in working coordinates is ``K' diag(w) K``.
+
+    Examples
+    --------
+    >>> w, K = rounding_weights([[-1.0]], [[1.0]], [[2.0]], [[0.0]], [[2.0]], [[1.0]])
+    >>> w.tolist(), K.tolist()
+    ([4.0], [[1.0]])
+    """
+    A, B, C, D, P, T = (np.asarray(x, dtype=float) for x in (A, B, C, D, P, T))
+    n, m = B.shape
+    aP = np.abs(P)
+    F = aP @ np.abs(A)
+    if np.all(D == 0):
+        return (F + F.T).sum(axis=1), T
+    G = aP @ np.abs(B) + np.abs(C.T)
+    N = np.block([[F + F.T, G], [G.T, np.abs(D) + np.abs(D.T)]])
+    K = np.block([[T, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
+    return N.sum(axis=1), K

@@ -26,17 +26,30 @@ replaces the first certificate only when it passes the certifier's
 independent check (:func:`lmispr.certify.checks.kyp.check_certificate`) *and*
 the plain check in the given coordinates, and keeps ``certificate_transfers``
 True if the first one had it; otherwise the first certificate is
-kept. Either way ``evidence["given_refinement"]`` says what was done.
+kept. Either way ``evidence["given_refinement"]`` says what was done, with
+``rounding_units`` (:func:`lmispr.certify.checks.plain.rounding_units`) of
+the certificate before and after: its margin in units of the rounding of the
+plain check itself.
 
-Measured (``python benchmarks/certify_invariance.py given --size full``): on
-the lightly damped structures the given-metric margin is 10 to 100 times the
-first certificate's. It does not always clear the rounding noise: ``P`` is
-pinned, to within the damping, by ``P B = C'`` and the lossless part of the
-dynamics, so ``||P||`` (hence the noise) cannot be reduced, and for
-similarities of condition 1e3 the best margin is still 2 to 25 times below
-the noise of forming ``P A + A' P``. Those certificates stay
-"below the resolution" of a plain check; ``verify(rigorous=True)`` proves
-them instead (:mod:`lmispr.certify.checks.rigorous`).
+**Solvers.** Clarabel (interior point, ``O(n^6)``: 0.3 s at n = 21, 5 s at
+n = 42) is tried first up to ``GIVEN_REFINE_IP_FIRST_STATES = 30`` states;
+above that SCS (first order; about 1 s at n = 103, 2.7 s at 153 and 8 s at
+203 for a modal working realization) is tried first, with Clarabel as the
+fallback up to 50 states. All attempts share ``given_refine_seconds``
+(default 5 s), and only systems of at most ``given_refine_max_states``
+(default 150) states are refined. A solver's answer is never trusted: the
+checks above decide.
+
+Measured (``python benchmarks/certify_invariance.py given --size full`` and
+``python benchmarks/given_refinement.py``): the given-metric margin grows 10
+to 200 times. It does not always clear the rounding noise: ``P`` is pinned,
+to within the damping, by ``P B = C'`` and the lossless part of the dynamics,
+so ``||P||`` (hence the noise) cannot be reduced, and for lightly damped
+structures in coordinates of condition 1e3 the best margin found stays at
+``rounding_units`` 1e-4 to 1e-2. Those certificates stay "below the
+resolution" of a plain check; ``verify()`` checks them through the working
+realization, and ``verify(rigorous=True)`` proves them for the stored floats
+where that is possible (:mod:`lmispr.certify.checks.rigorous`).
 """
 
 from __future__ import annotations
@@ -50,36 +63,51 @@ import numpy as np
 from ...memory import memory_budget
 from ...systems import StateSpaceData, symmetrize
 from ..checks.kyp import check_certificate
-from ..checks.plain import plain_kyp_margin
+from ..checks.plain import plain_kyp_margin, rounding_units
 from ..numerics.reduction import polish_equality
 from .lmi import LMI_MEMORY_FRACTION, lmi_resource_estimate
 
-__all__ = ["GIVEN_REFINE_MAX_STATES", "GIVEN_REFINE_SECONDS", "refine_in_given"]
+__all__ = ["GIVEN_REFINE_MAX_STATES", "GIVEN_REFINE_SECONDS", "refine_in_given", "refine_solvers"]
 
 #: The largest state dimension for which the given-coordinates refinement is attempted by default
-#: (tolerance ``given_refine_max_states``; 0 switches it off). Clarabel takes about 0.3 s at n = 21 and
-#: 5 s at n = 42 (measured), growing like n^6.
-GIVEN_REFINE_MAX_STATES = 50
+#: (tolerance ``given_refine_max_states``; 0 switches it off). See ``benchmarks/given_refinement.py``:
+#: Clarabel takes about 0.3 s at n = 21 and 5 s at n = 42, growing like n^6; SCS about 1 s at n = 103
+#: (modal working realization, 220 MB).
+GIVEN_REFINE_MAX_STATES = 150
+
+#: Up to this many states the margin SDP is solved by Clarabel first (then SCS if Clarabel fails); above it
+#: by SCS first (then Clarabel, only up to ``GIVEN_REFINE_CLARABEL_MAX_STATES``).
+GIVEN_REFINE_IP_FIRST_STATES = 30
+
+#: The largest state dimension at which Clarabel (interior point, ``O(n^6)`` time) is tried at all.
+GIVEN_REFINE_CLARABEL_MAX_STATES = 50
 
 #: The solver's time limit for the refinement (seconds); a timeout keeps the first certificate.
-GIVEN_REFINE_SECONDS = 20.0
+GIVEN_REFINE_SECONDS = 5.0
 
 
-def _margin_sdp(work: StateSpaceData, T: np.ndarray, P_w0: np.ndarray, zero_D: bool, seconds: float
-                ) -> tuple[np.ndarray | None, dict[str, Any]]:
-    """The given-metric margin-maximising ``P_w`` (None, with the solver's status, when it fails)."""
+def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero_D: bool, seconds: float,
+                solvers: tuple[str, ...] = ("CLARABEL", "SCS")) -> tuple[np.ndarray | None, dict[str, Any]]:
+    """The ``P_w`` maximising the margin in ``metric`` (None, with the solvers' statuses, when they all fail).
+
+    ``metric`` is in working coordinates: ``n x n`` (``D = 0``), or ``(n + m)``
+    square for the full KYP block (an ``n x n`` one is then extended by ``I``).
+
+    The solvers are tried in turn, within ``seconds`` in all; the first that
+    returns a positive margin wins (its result is judged by the checks of
+    :func:`refine_in_given`, never trusted)."""
     import cvxpy as cp
 
     Aw, Bw, Cw, Dw = (np.asarray(x, dtype=float) for x in (work.A, work.B, work.C, work.D))
     n, m = Bw.shape
     sd = 1.0 / np.sqrt(np.maximum(np.abs(np.diag(P_w0)), 1e-300))
     W = np.outer(sd, sd)
-    G = symmetrize(T.T @ T)                              # the given metric in working coordinates
-    Gs = W * G                                           # ... in the Jacobi-scaled ones
-    g = float(np.linalg.norm(Gs, 2))
-    if not np.isfinite(g) or g <= 0:
+    G = symmetrize(np.asarray(metric, dtype=float))      # the target metric in working coordinates
+    g = float(np.linalg.norm(W * G[:n, :n], 2))          # ... normalised in the Jacobi-scaled ones
+    if not np.isfinite(g) or g <= 0 or not np.all(np.isfinite(G)):
         return None, {"status": "metric not finite"}
-    Mw = G / g                                           # S Mw S has norm 1
+    G = G / g
+    Mw = G[:n, :n]                                       # S Mw S has norm 1
     cap = float(np.linalg.eigvalsh(symmetrize(W * P_w0))[-1])
     X = cp.Variable((n, n), symmetric=True)
     t = cp.Variable()
@@ -95,25 +123,56 @@ def _margin_sdp(work: StateSpaceData, T: np.ndarray, P_w0: np.ndarray, zero_D: b
     else:
         E = Pv @ Bw - Cw.T
         K = cp.bmat([[L, E], [E.T, -(Dw + Dw.T)]])
-        Mf = np.block([[Mw, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
+        Mf = G if G.shape[0] == n + m else np.block([[Mw, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
         rd = np.concatenate([r, 1.0 / np.sqrt(np.maximum(np.abs(np.diag(Dw + Dw.T)), 1e-300))])
         Rl = np.outer(rd, rd)
         cons = [cp.multiply(Rl, 0.5 * (K + K.T)) << -t * (Rl * Mf)]
     cons.append(X << 2.0 * cap * np.eye(n))
     prob = cp.Problem(cp.Maximize(t), cons)
-    t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")          # an inaccurate solution is judged by the checks below
-            prob.solve(solver="CLARABEL", time_limit=float(seconds), tol_gap_abs=1e-10, tol_gap_rel=1e-10,
-                       tol_feas=1e-10, max_iter=300)
-    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-        return None, {"status": f"solver error: {exc}"[:200], "seconds": time.perf_counter() - t0}
-    info = {"status": str(prob.status), "seconds": time.perf_counter() - t0,
-            "t": float(t.value) if t.value is not None else float("nan")}
-    if X.value is None or not (t.value is not None and t.value > 0):
-        return None, info
-    return symmetrize(W * X.value), info
+    attempts = []
+    t_start = time.perf_counter()
+    for name in solvers:
+        left = float(seconds) - (time.perf_counter() - t_start)
+        if left <= 0:
+            break
+        opts = ({"time_limit": left, "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 300}
+                if name == "CLARABEL" else {"time_limit_secs": left, "eps_abs": 1e-9, "eps_rel": 1e-9,
+                                            "max_iters": 20000})
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")          # an inaccurate solution is judged by the checks below
+                prob.solve(solver=name, **opts)
+        except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
+            attempts.append({"solver": name, "status": f"solver error: {exc}"[:200],
+                             "seconds": time.perf_counter() - t0})
+            continue
+        info = {"solver": name, "status": str(prob.status), "seconds": time.perf_counter() - t0,
+                "t": float(t.value) if t.value is not None else float("nan")}
+        attempts.append(info)
+        if X.value is not None and t.value is not None and t.value > 0 and np.all(np.isfinite(X.value)):
+            return symmetrize(W * X.value), dict(info, attempts=attempts)
+    last = dict(attempts[-1]) if attempts else {"status": "no solver within the time limit"}
+    return None, dict(last, attempts=attempts)
+
+
+def refine_solvers(n: int) -> tuple[str, ...]:
+    """The solvers tried, in order, for the ``n``-state margin SDP.
+
+    Clarabel first up to ``GIVEN_REFINE_IP_FIRST_STATES`` (30) states; SCS
+    first above, with Clarabel as the fallback up to
+    ``GIVEN_REFINE_CLARABEL_MAX_STATES`` (50).
+
+    Examples
+    --------
+    >>> refine_solvers(20), refine_solvers(42), refine_solvers(103)
+    (('CLARABEL', 'SCS'), ('SCS', 'CLARABEL'), ('SCS',))
+    """
+    if n <= GIVEN_REFINE_IP_FIRST_STATES:
+        return ("CLARABEL", "SCS")
+    if n <= GIVEN_REFINE_CLARABEL_MAX_STATES:
+        return ("SCS", "CLARABEL")
+    return ("SCS",)
 
 
 def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: Any, P: Any, P_working: Any,
@@ -186,9 +245,12 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         if before.passes:
             why = "the certificate passes the plain check"
         else:
-            need = lmi_resource_estimate(n, 0 if zero_D else given.ninputs)["bytes"]
+            rec["rounding_units_before"] = rounding_units(given, P, working, T, P_working)
             budget = memory_budget(tols.get("lmi_memory_fraction", LMI_MEMORY_FRACTION))
-            if need > budget:
+            r = 0 if zero_D else given.ninputs
+            solvers = tuple(s for s in refine_solvers(n) if lmi_resource_estimate(n, r, s)["bytes"] <= budget)
+            if not solvers:
+                need = lmi_resource_estimate(n, r, "SCS")["bytes"]
                 why = (f"the SDP needs about {need / 2**30:.2g} GiB, over the budget of "
                        f"{budget / 2**30:.2g} GiB")
     if why is not None:
@@ -196,8 +258,13 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         return P, P_working, rec, None
     rec["attempted"] = True
     T = np.asarray(T, dtype=float)
-    Pw_new, info = _margin_sdp(working, T, np.asarray(P_working, dtype=float), zero_D,
-                               float(tols.get("given_refine_seconds", GIVEN_REFINE_SECONDS)))
+    # the given metric: -(P A + A' P) >= t I in the given coordinates is -(P_w A_w + A_w' P_w) >= t T'T. (The
+    # metric of the check's own rounding, K' diag(w) K of rounding_weights, was tried instead: it raises
+    # rounding_units further but passed the plain check less often on the invariance corpus; the computed
+    # eigenvalue's error is the rounding seen by its eigenvector, not the worst case over all directions.)
+    metric = T.T @ T
+    Pw_new, info = _margin_sdp(working, metric, np.asarray(P_working, dtype=float), zero_D,
+                               float(tols.get("given_refine_seconds", GIVEN_REFINE_SECONDS)), solvers)
     rec["solver"] = info
     if Pw_new is None:
         rec["rejected"] = "the margin SDP returned no positive margin"
@@ -207,6 +274,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     P_new = polish_equality(symmetrize(Ti.T @ Pw_new @ Ti), given, null_dim)
     after = plain_kyp_margin(given.A, given.B, given.C, given.D, P_new)
     rec["plain_lmax_after"] = after.lmax_kyp
+    rec["rounding_units_after"] = rounding_units(given, P_new, working, T, Pw_new)
     if not after.passes:
         rec["rejected"] = "the refined P does not pass the plain check either"
         return P, P_working, rec, None
