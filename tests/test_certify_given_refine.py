@@ -86,7 +86,7 @@ def test_a_wrong_refinement_is_never_accepted(monkeypatch):
     sys_ = _moved_structure(4)
     first = certify_spr(sys_, given_refine_max_states=0)
 
-    def tampered(work, T, P_w0, zero_D, seconds, solvers=("CLARABEL",)):
+    def tampered(work, T, P_w0, zero_D, seconds, solvers=("CLARABEL",), floor=0.0):
         bad = np.array(P_w0, dtype=float)
         bad[0, 0] *= -1.0                                         # indefinite
         return bad, {"status": "optimal", "t": 1.0}
@@ -160,3 +160,86 @@ def test_refinement_with_feedthrough_in_coordinates_of_condition_1e6():
     assert rec["accepted"] and c.verify()
     chk = plain_kyp_check(*case.sys, c.P)
     assert chk.ok is True, chk
+
+
+def _exact_rounding_units(A, B, C, D, P):
+    """``rounding_units`` of the stored ``P`` from ``P A + A' P`` formed in 256-bit ball arithmetic (D = 0)."""
+    import flint
+
+    old = flint.ctx.prec
+    flint.ctx.prec = 256
+    try:
+        Aa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in A])
+        Pa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in P])
+        X = Pa * Aa
+        Q = X + X.transpose()
+        L = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
+    finally:
+        flint.ctx.prec = old
+    F = np.abs(P) @ np.abs(A)
+    w = (F + F.T).sum(axis=1)
+    s = 1.0 / np.sqrt(w)
+    return -np.linalg.eigvalsh(s[:, None] * (0.5 * (L + L.T)) * s[None, :])[-1] / (np.finfo(float).eps / 2)
+
+
+@pytest.mark.parametrize("seed", [7, 13, 45])
+def test_rounding_units_agree_with_256_bit_arithmetic(seed):
+    """The working-coordinate formula of ``rounding_units`` against the margin formed exactly from the stored floats."""
+    pytest.importorskip("flint")
+    from lmispr.certify.checks.plain import rounding_units
+    from lmispr.systems import as_statespace_data
+
+    sys_ = _moved_structure(seed)
+    c = certify_spr(sys_, given_refine_max_states=0)
+    rho = rounding_units(as_statespace_data(sys_), c.P, c.working, c.T, c.P_working)
+    exact = _exact_rounding_units(*(np.asarray(x, float) for x in sys_), 0.5 * (c.P + c.P.T))
+    assert rho is not None and 0 < rho < 1.0                    # below the resolution of a plain check
+    assert abs(rho - exact) <= 0.05 * abs(exact), (rho, exact)
+
+
+def test_rounding_units_of_a_well_scaled_certificate_and_of_a_wrong_one():
+    from lmispr.certify.checks.plain import rounding_units
+    from lmispr.systems import as_statespace_data
+
+    g = as_statespace_data(([[-1.0, 0.0], [0.0, -3.0]], [[1.0], [1.0]], [[2.0, 1.0]], [[0.5]]))
+    P = np.diag([2.0, 1.0])
+    rho = rounding_units(g, P, g, np.eye(2), P)                 # D + D' > 0: the full KYP block
+    M = np.block([[P @ g.A + g.A.T @ P, P @ g.B - g.C.T], [(P @ g.B - g.C.T).T, -(g.D + g.D.T)]])
+    N = np.block([[2 * np.abs(P) @ np.abs(g.A), np.abs(P) @ np.abs(g.B) + np.abs(g.C.T)],
+                  [(np.abs(P) @ np.abs(g.B) + np.abs(g.C.T)).T, 2 * np.abs(g.D)]])
+    s = 1 / np.sqrt(N.sum(axis=1))
+    expect = -np.linalg.eigvalsh(s[:, None] * M * s[None, :])[-1] / (np.finfo(float).eps / 2)
+    assert rho == pytest.approx(expect, rel=1e-10) and rho > 1e14
+    assert rounding_units(g, -P, g, np.eye(2), -P) is None       # not a certificate: no margin to measure
+    assert rounding_units(g, P * np.nan, g, np.eye(2), P) is None
+
+
+def test_refinement_above_30_states_is_solved_by_scs():
+    """A 103-state structure (50 modes, 3 channels) in coordinates of condition 100: Clarabel is not used."""
+    rng = np.random.default_rng(150)
+    s = structure_modal(50, 3, rng)
+    T, Ti = dense_similarity(s[0].shape[0], 1e2, rng)
+    sys_ = transform(s, T, Ti)
+    off = certify_spr(sys_, given_refine_max_states=0)
+    assert off.verdict.value == "certified" and plain_kyp_check(*sys_, off.P).ok is not True
+    c = certify_spr(sys_)
+    rec = c.evidence["given_refinement"]
+    assert rec["accepted"] and rec["solver"]["solver"] == "SCS"
+    assert [a["solver"] for a in rec["solver"]["attempts"]] == ["SCS"]
+    assert rec["rounding_units_after"] > 10 * rec["rounding_units_before"]
+    assert plain_kyp_check(*sys_, c.P).ok is True and c.verify()
+    assert rec["seconds"] < given_mod.GIVEN_REFINE_SECONDS + 1.0
+
+
+def test_a_lost_transfer_is_retried_with_a_working_margin_floor():
+    """Seed 47 of the benchmark's draw: the unconstrained SDP loses ``certificate_transfers``; with a floor on
+    the working margin it keeps it, and the refined certificate passes the plain check."""
+    sys_ = _moved_structure(47)
+    c = certify_spr(sys_)
+    rec = c.evidence["given_refinement"]
+    tries = rec["tries"]
+    assert len(tries) >= 2 and tries[0]["floor"] == 0.0 and "certificate_transfers" in tries[0]["rejected"]
+    assert tries[-1]["floor"] > 0 and tries[-1]["accepted"] and rec["accepted"]
+    assert c.evidence["certificate_transfers"] is True
+    assert plain_kyp_check(*sys_, c.P).ok is True and c.verify()
+    assert c.evidence["transfer_margin"] > c.evidence["transfer_perturbation"]

@@ -276,7 +276,9 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
     null_dim = out.evidence.get("null_dim")              # set by every check of a working-realization certificate
     P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict,
                                       None if null_dim is None else int(null_dim), tols,
-                                      keep_transfer=bool(out.evidence.get("certificate_transfers", False)))
+                                      keep_transfer=bool(out.evidence.get("certificate_transfers", False)),
+                                      transfer={k: out.evidence[k] for k in ("transfer_margin", "transfer_perturbation")
+                                                if k in out.evidence})
     out.evidence["given_refinement"] = rec
     if chk is not None:
         out.P, out.P_working = P, Pw

@@ -79,6 +79,11 @@ GIVEN_REFINE_MAX_STATES = 150
 #: by SCS first (then Clarabel, only up to ``GIVEN_REFINE_CLARABEL_MAX_STATES``).
 GIVEN_REFINE_IP_FIRST_STATES = 30
 
+#: With ``certificate_transfers`` to keep, the SDP keeps a working margin of this many times the first
+#: certificate's ``transfer_perturbation`` (at most its own margin): the perturbation grows with ``||P_w||``,
+#: which the SDP's cap bounds by about twice the first one's.
+TRANSFER_FLOOR_FACTOR = 3.0
+
 #: The largest state dimension at which Clarabel (interior point, ``O(n^6)`` time) is tried at all.
 GIVEN_REFINE_CLARABEL_MAX_STATES = 50
 
@@ -87,11 +92,16 @@ GIVEN_REFINE_SECONDS = 5.0
 
 
 def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero_D: bool, seconds: float,
-                solvers: tuple[str, ...] = ("CLARABEL", "SCS")) -> tuple[np.ndarray | None, dict[str, Any]]:
+                solvers: tuple[str, ...] = ("CLARABEL", "SCS"), floor: float = 0.0
+                ) -> tuple[np.ndarray | None, dict[str, Any]]:
     """The ``P_w`` maximising the margin in ``metric`` (None, with the solvers' statuses, when they all fail).
 
     ``metric`` is in working coordinates: ``n x n`` (``D = 0``), or ``(n + m)``
     square for the full KYP block (an ``n x n`` one is then extended by ``I``).
+    ``floor`` keeps a margin in the working metric as well: the constraint is
+    ``-K >= t metric + floor I`` (``K`` the working KYP matrix), which the first
+    certificate satisfies with ``t >= 0`` when ``floor`` is at most its own
+    working margin.
 
     The solvers are tried in turn, within ``seconds`` in all; the first that
     returns a positive margin wins (its result is judged by the checks of
@@ -119,14 +129,14 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
     r = 1.0 / np.sqrt(np.maximum(np.abs(np.diag(L0)), 1e-300 + 1e-14 * float(np.max(np.abs(np.diag(L0))))))
     if zero_D:
         Rl = np.outer(r, r)
-        cons = [cp.multiply(Rl, 0.5 * (L + L.T)) << -t * (Rl * Mw), Pv @ Bw == Cw.T]
+        cons = [cp.multiply(Rl, 0.5 * (L + L.T)) << -t * (Rl * Mw) - float(floor) * np.diag(r * r), Pv @ Bw == Cw.T]
     else:
         E = Pv @ Bw - Cw.T
         K = cp.bmat([[L, E], [E.T, -(Dw + Dw.T)]])
         Mf = G if G.shape[0] == n + m else np.block([[Mw, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
         rd = np.concatenate([r, 1.0 / np.sqrt(np.maximum(np.abs(np.diag(Dw + Dw.T)), 1e-300))])
         Rl = np.outer(rd, rd)
-        cons = [cp.multiply(Rl, 0.5 * (K + K.T)) << -t * (Rl * Mf)]
+        cons = [cp.multiply(Rl, 0.5 * (K + K.T)) << -t * (Rl * Mf) - float(floor) * np.diag(rd * rd)]
     cons.append(X << 2.0 * cap * np.eye(n))
     prob = cp.Problem(cp.Maximize(t), cons)
     attempts = []
@@ -176,7 +186,8 @@ def refine_solvers(n: int) -> tuple[str, ...]:
 
 
 def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: Any, P: Any, P_working: Any,
-                    strict: bool, null_dim: int | None, tols: Mapping[str, float], *, keep_transfer: bool = False
+                    strict: bool, null_dim: int | None, tols: Mapping[str, float], *, keep_transfer: bool = False,
+                    transfer: Mapping[str, float] | None = None
                     ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
     """A certificate that passes a plain check in the given coordinates, when one is found.
 
@@ -199,7 +210,18 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     keep_transfer : bool
         The first certificate has ``certificate_transfers`` True: a refined one
         must keep it (the working certificate then proves SPR of the given
-        system with the similarity's error accounted for).
+        system with the similarity's error accounted for). When it is False,
+        the margin in the *working* metric is maximised first, and that
+        certificate replaces the first one if it passes the independent check
+        with ``certificate_transfers`` True (then the given-metric step
+        follows from it, and must keep it).
+    transfer : mapping, optional
+        The first certificate's ``transfer_margin`` and
+        ``transfer_perturbation`` (evidence of the check). With
+        ``keep_transfer`` the SDP keeps a working margin of
+        ``min(transfer_margin, TRANSFER_FLOOR_FACTOR * transfer_perturbation)``
+        (see :func:`_margin_sdp`), so that the refined certificate can still
+        transfer; the check decides.
 
     Returns
     -------
@@ -210,8 +232,10 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         ``P`` pass the plain check; None when it was not run, because nothing
         could follow: no working realization, not strict, ``n`` over the
         limit), ``attempted``, ``accepted``, the plain
-        ``lambda_max`` before and after, the solver's status and the time, or
-        why it was not attempted.
+        ``lambda_max`` before and after, ``rounding_units_before`` and
+        ``_after`` (:func:`lmispr.certify.checks.plain.rounding_units`), the
+        solvers' statuses, ``tries`` (one record per working-margin floor
+        tried), ``seconds`` in all; or why it was not attempted.
     check : dict or None
         The independent check's ``(margins, info)`` of the accepted
         certificate (None when the first one is kept).
@@ -242,7 +266,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     else:
         before = plain_kyp_margin(given.A, given.B, given.C, given.D, P)
         rec.update(plain_before=bool(before.passes), plain_lmax_before=before.lmax_kyp)
-        if before.passes:
+        if before.passes and keep_transfer:
             why = "the certificate passes the plain check"
         else:
             rec["rounding_units_before"] = rounding_units(given, P, working, T, P_working)
@@ -263,29 +287,99 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     # rounding_units further but passed the plain check less often on the invariance corpus; the computed
     # eigenvalue's error is the rounding seen by its eigenvector, not the worst case over all directions.)
     metric = T.T @ T
-    Pw_new, info = _margin_sdp(working, metric, np.asarray(P_working, dtype=float), zero_D,
-                               float(tols.get("given_refine_seconds", GIVEN_REFINE_SECONDS)), solvers)
+    seconds = float(tols.get("given_refine_seconds", GIVEN_REFINE_SECONDS))
+    t_start = time.perf_counter()
+    Ti = np.linalg.inv(T)
+    tries: list[dict[str, Any]] = []
+    rec["tries"] = tries
+    P_w0 = np.asarray(P_working, dtype=float)
+    gained = None
+
+    def left() -> float:
+        return seconds - (time.perf_counter() - t_start)
+
+    # stage 1, when the first certificate does not transfer: the largest margin in the *working* metric, which
+    # is what certificate_transfers compares with the similarity's perturbation
+    if not keep_transfer:
+        out = _one_refinement(given, working, T, Ti, np.eye(n), P_w0, zero_D, left(), solvers, 0.0, strict,
+                              null_dim, tols, "transfer", need_plain=bool(rec["plain_before"]))
+        out[2]["goal"] = "certificate_transfers"
+        tries.append(out[2])
+        if out[2].get("accepted"):
+            gained = out
+            keep_transfer = True
+            transfer = {k: out[3]["info"][k] for k in ("transfer_margin", "transfer_perturbation")
+                        if k in out[3]["info"]}
+            P_w0 = out[1]
+            if out[2].get("plain_after_passes"):
+                return _finish(rec, out, t_start)
+    # stage 2: the largest margin in the given metric, with floors of the working margin: none first; if the
+    # result loses certificate_transfers, part of the current certificate's working margin, then all of it
+    floors = [] if rec["plain_before"] else [0.0]      # a first P that passes came here only for the transfer
+    if floors and keep_transfer and transfer:
+        m0, mv = (float(transfer.get(k, np.nan)) for k in ("transfer_margin", "transfer_perturbation"))
+        if np.isfinite(m0) and np.isfinite(mv) and m0 > 0:
+            floors += sorted({min(m0, TRANSFER_FLOOR_FACTOR * max(mv, 0.0)), m0})
+    for floor in floors:
+        if left() <= 0:
+            break
+        out = _one_refinement(given, working, T, Ti, metric, P_w0, zero_D, left(), solvers, floor, strict,
+                              null_dim, tols, "transfer" if keep_transfer else "", need_plain=True)
+        out[2]["goal"] = "plain check"
+        tries.append(out[2])
+        if out[2].get("accepted"):
+            return _finish(rec, out, t_start)
+        if "certificate_transfers" not in out[2].get("rejected", ""):
+            break                                   # a floor only helps a lost transfer
+    if gained is not None:
+        return _finish(rec, gained, t_start)
+    last = tries[-1] if tries else {}
+    rec.update({k: v for k, v in last.items() if k not in ("floor", "goal", "accepted")})
+    rec["seconds"] = time.perf_counter() - t_start
+    return P, P_working, rec, None
+
+
+def _finish(rec: dict[str, Any], out: tuple, t_start: float) -> tuple:
+    """The record of an accepted refinement, and what :func:`refine_in_given` returns for it."""
+    rec.update({k: v for k, v in out[2].items() if k not in ("floor", "goal", "rejected")})
+    rec["accepted"] = True
+    rec["seconds"] = time.perf_counter() - t_start
+    return out[0], out[1], rec, out[3]
+
+
+def _one_refinement(given: StateSpaceData, working: StateSpaceData, T: np.ndarray, Ti: np.ndarray,
+                    metric: np.ndarray, P_w0: np.ndarray, zero_D: bool, seconds: float, solvers: tuple[str, ...],
+                    floor: float, strict: bool, null_dim: int, tols: Mapping[str, float], need: str,
+                    need_plain: bool = True
+                    ) -> tuple[np.ndarray | None, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
+    """One margin SDP with a working-margin ``floor``, its result checked: ``(P, P_w, record, check)``.
+
+    Accepted when the independent check passes, the plain check passes (if
+    ``need_plain``) and, if ``need == "transfer"``, ``certificate_transfers``
+    is True."""
+    rec: dict[str, Any] = {"floor": floor}
+    Pw_new, info = _margin_sdp(working, metric, P_w0, zero_D, seconds, solvers, floor)
     rec["solver"] = info
     if Pw_new is None:
         rec["rejected"] = "the margin SDP returned no positive margin"
-        return P, P_working, rec, None
+        return None, None, rec, None
     Pw_new = polish_equality(Pw_new, working, null_dim)
-    Ti = np.linalg.inv(T)
     P_new = polish_equality(symmetrize(Ti.T @ Pw_new @ Ti), given, null_dim)
     after = plain_kyp_margin(given.A, given.B, given.C, given.D, P_new)
     rec["plain_lmax_after"] = after.lmax_kyp
     rec["rounding_units_after"] = rounding_units(given, P_new, working, T, Pw_new)
-    if not after.passes:
+    rec["plain_after_passes"] = bool(after.passes)
+    if need_plain and not after.passes:
         rec["rejected"] = "the refined P does not pass the plain check either"
-        return P, P_working, rec, None
+        return None, None, rec, None
     ok, margins, chk = check_certificate(given, P_new, strict, null_dim, tols, working=working, T=T,
                                          P_working=Pw_new)
     if not ok:
         rec["rejected"] = "the refined P failed the independent check: " + "; ".join(chk.get("failures", []))[:300]
-        return P, P_working, rec, None
-    if keep_transfer and strict and not chk.get("certificate_transfers", False):
+        return None, None, rec, None
+    if need == "transfer" and not chk.get("certificate_transfers", False):
         rec["rejected"] = ("the refined working certificate does not transfer to the given system "
-                           "(certificate_transfers would go from True to False)")
-        return P, P_working, rec, None
+                           "(certificate_transfers would be False)")
+        return None, None, rec, None
     rec["accepted"] = True
     return P_new, Pw_new, rec, {"margins": margins, "info": chk}
