@@ -243,3 +243,21 @@ def test_a_lost_transfer_is_retried_with_a_working_margin_floor():
     assert c.evidence["certificate_transfers"] is True
     assert plain_kyp_check(*sys_, c.P).ok is True and c.verify()
     assert c.evidence["transfer_margin"] > c.evidence["transfer_perturbation"]
+
+
+def test_a_certificate_that_does_not_transfer_gains_it_from_the_working_margin():
+    """A 42-state structure in coordinates of condition 1e3 (corpus): the first certificate's working margin is
+    below the similarity's perturbation; the working-margin SDP raises it above (the plain check stays below
+    its resolution there: the margin in the given coordinates is 2e-3 rounding units)."""
+    from tests.invariance_corpus import corpus
+
+    case = next(c for c in corpus("full") if c.name == "struct-modal-N20-m2-c1e+03-1")
+    off = certify_spr(case.sys, given_refine_max_states=0)
+    assert off.verdict.value == "certified" and off.evidence["certificate_transfers"] is False
+    c = certify_spr(case.sys)
+    rec = c.evidence["given_refinement"]
+    assert rec["accepted"] and rec["tries"][0]["goal"] == "certificate_transfers" and rec["tries"][0]["accepted"]
+    assert c.evidence["certificate_transfers"] is True
+    assert c.evidence["transfer_margin"] > c.evidence["transfer_perturbation"]
+    assert c.verify()
+    assert rec["rounding_units_after"] < 1.0 and plain_kyp_check(*case.sys, c.P).ok is not False

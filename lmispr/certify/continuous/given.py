@@ -10,16 +10,23 @@ condition 1e2 to 1e4 the rounding of that product (of order
 ``u ||P|| ||A||``) can exceed the margin of ``P``, which the Riccati
 construction makes small in the *working* metric only.
 
-When that happens and the system is small enough, :func:`refine_in_given`
-solves, in the working realization (where the data are well conditioned),
-the semidefinite program that maximises the margin in the **given** metric::
+When that happens, or the certificate does not transfer (its working
+margin is below the perturbation of the similarity, so that it proves SPR
+only of a system within rounding of the given one), and the system is small
+enough, :func:`refine_in_given` refines it in two steps. **1.** If it does not
+transfer: the SDP below with the working metric ``I`` in place of ``T'T``,
+kept if the independent check then finds ``certificate_transfers`` True.
+**2.** If the plain check still fails: the semidefinite program, solved in
+the working realization (where the data are well conditioned), that
+maximises the margin in the **given** metric::
 
     max t   s.t.   P_w A_w + A_w' P_w  <=  -t T'T      (D = 0; P_w B_w = C_w')
                    [[P_w A_w + A_w' P_w, P_w B_w - C_w'], [., -(D + D')]]  <=  -t blkdiag(T'T, I)   (D + D' > 0)
                    S P_w S <= 2 c I                     (c: the largest eigenvalue of S P_w0 S)
 
 (``S`` the Jacobi scaling of the first certificate ``P_w0``; ``T'T``
-normalised in the scaled coordinates), because ``-(P A + A' P) >= t I`` in
+normalised in the scaled coordinates; with a floor ``+ f I`` on the working
+margin when the result would lose ``certificate_transfers``), because ``-(P A + A' P) >= t I`` in
 the given coordinates is ``-(P_w A_w + A_w' P_w) >= t T'T``. The new ``P_w``
 is polished so that ``P B = C'`` holds in both coordinate systems, and it
 replaces the first certificate only when it passes the certifier's
@@ -84,6 +91,11 @@ GIVEN_REFINE_IP_FIRST_STATES = 30
 #: which the SDP's cap bounds by about twice the first one's.
 TRANSFER_FLOOR_FACTOR = 3.0
 
+#: SCS's iteration limit in the refinement. The refinements that converged on the corpus and the seeded
+#: structures of 63 to 148 states took 175 to 825 iterations; those that did not ran into the time limit
+#: after 2000 to 5000 (1 to 2.5 ms each at 60 to 100 states), so this bounds the cost of a hopeless one.
+GIVEN_REFINE_SCS_ITERATIONS = 1500
+
 #: The largest state dimension at which Clarabel (interior point, ``O(n^6)`` time) is tried at all.
 GIVEN_REFINE_CLARABEL_MAX_STATES = 50
 
@@ -147,7 +159,7 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
             break
         opts = ({"time_limit": left, "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 300}
                 if name == "CLARABEL" else {"time_limit_secs": left, "eps_abs": 1e-9, "eps_rel": 1e-9,
-                                            "max_iters": 20000})
+                                            "max_iters": GIVEN_REFINE_SCS_ITERATIONS})
         t0 = time.perf_counter()
         try:
             with warnings.catch_warnings():
