@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PlainCheck", "plain_kyp_check", "exact_lyapunov_lmax"]
+__all__ = ["PlainCheck", "plain_kyp_check", "exact_lyapunov_lmax", "exact_lyapunov_matrix"]
 
 U = float(np.finfo(float).eps) / 2.0
 
@@ -90,8 +90,8 @@ def plain_kyp_check(A, B, C, D, P, *, eq_rtol: float = 1e-8) -> PlainCheck:
                       + " is within the rounding bound of the check", **out)
 
 
-def exact_lyapunov_lmax(A: np.ndarray, P: np.ndarray) -> float:
-    """``lambda_max(P A + A' P)`` with the product formed in 256-bit ball arithmetic and rounded once."""
+def exact_lyapunov_matrix(A: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``P A + A' P`` formed in 256-bit ball arithmetic from the stored floats and rounded once (symmetric)."""
     import flint
 
     old = flint.ctx.prec
@@ -104,4 +104,9 @@ def exact_lyapunov_lmax(A: np.ndarray, P: np.ndarray) -> float:
         Qf = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
     finally:
         flint.ctx.prec = old
-    return float(np.linalg.eigvalsh(0.5 * (Qf + Qf.T))[-1])
+    return 0.5 * (Qf + Qf.T)
+
+
+def exact_lyapunov_lmax(A: np.ndarray, P: np.ndarray) -> float:
+    """``lambda_max(P A + A' P)`` with the product formed in 256-bit ball arithmetic and rounded once."""
+    return float(np.linalg.eigvalsh(exact_lyapunov_matrix(A, P))[-1])

@@ -16,7 +16,7 @@ from lmispr.certify import certify_spr
 from lmispr.certify.checks.plain import plain_kyp_margin
 from lmispr.certify.continuous import given as given_mod
 from tests.invariance_corpus import dense_similarity, kyp_system, structure_modal, transform
-from tests.plain_kyp import exact_lyapunov_lmax, plain_kyp_check
+from tests.plain_kyp import exact_lyapunov_lmax, exact_lyapunov_matrix, plain_kyp_check
 
 
 def _moved_structure(seed: int) -> tuple:
@@ -164,22 +164,10 @@ def test_refinement_with_feedthrough_in_coordinates_of_condition_1e6():
 
 def _exact_rounding_units(A, B, C, D, P):
     """``rounding_units`` of the stored ``P`` from ``P A + A' P`` formed in 256-bit ball arithmetic (D = 0)."""
-    import flint
-
-    old = flint.ctx.prec
-    flint.ctx.prec = 256
-    try:
-        Aa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in A])
-        Pa = flint.arb_mat([[flint.arb(float(x)) for x in row] for row in P])
-        X = Pa * Aa
-        Q = X + X.transpose()
-        L = np.array([[float(Q[i, j].mid()) for j in range(Q.ncols())] for i in range(Q.nrows())])
-    finally:
-        flint.ctx.prec = old
+    L = exact_lyapunov_matrix(A, P)
     F = np.abs(P) @ np.abs(A)
-    w = (F + F.T).sum(axis=1)
-    s = 1.0 / np.sqrt(w)
-    return -np.linalg.eigvalsh(s[:, None] * (0.5 * (L + L.T)) * s[None, :])[-1] / (np.finfo(float).eps / 2)
+    s = 1.0 / np.sqrt((F + F.T).sum(axis=1))
+    return -np.linalg.eigvalsh(s[:, None] * L * s[None, :])[-1] / (np.finfo(float).eps / 2)
 
 
 @pytest.mark.parametrize("seed", [7, 13, 45])
