@@ -10,7 +10,9 @@ modes, 1 or 2 channels, ``zeta`` 1e-4 to 1e-2, frequencies over 1.5 to 3 decades
 channel, ``D = 0``), moves each by a dense similarity of condition 30 to 1000, and certifies it with
 ``certify_spr`` twice: with the refinement off (``given_refine_max_states=0``) and at the default. For every
 system whose first certificate does *not* pass a plain double-precision KYP check in the given coordinates
-(``tests/plain_kyp.py``), it prints the computed ``lambda_max(P A + A' P)`` before and after, whether the
+(``tests/plain_kyp.py``), it prints the computed ``lambda_max(P A + A' P)`` before and after (for a rejected
+refinement, of its last try), the fraction of 16 permuted summation orders in which the refined one passes
+(``robust_plain_pass``), whether the
 refined certificate was accepted, the test suite's plain check and ``verify()`` of what is reported, and the
 time the refinement took; then the totals.
 """
@@ -42,6 +44,7 @@ def draw(seed: int, modes: tuple[int, int] = (3, 8), inputs: tuple[int, int] = (
 
 def main(argv=None) -> None:
     from lmispr.certify import certify_spr
+    from lmispr.certify.checks.plain import robust_plain_pass
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=60)
@@ -51,10 +54,11 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     kw = {} if args.max_states is None else {"given_refine_max_states": args.max_states}
     print(f"# load {os.getloadavg()[0]:.1f}, OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'default')}")
-    print("| seed | n | m | similarity cond | lambda_max before | after | rounding units before | after | solver | "
-          "accepted | plain check | verify | refinement [s] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    tot = {"certified": 0, "plain_before": 0, "failing": 0, "accepted": 0, "plain_after": 0, "verified": 0}
+    print("| seed | n | m | similarity cond | lambda_max before | after | fraction of orders passing | "
+          "rounding units before | after | solver | accepted | plain check | verify | refinement [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    tot = {"certified": 0, "plain_before": 0, "failing": 0, "accepted": 0, "plain_after": 0, "robust_after": 0,
+           "verified": 0}
     secs = []
     for seed in range(args.seeds):
         sys_, meta = draw(seed, tuple(args.modes), tuple(args.inputs))
@@ -74,17 +78,21 @@ def main(argv=None) -> None:
         ver = bool(c.verify())
         tot["accepted"] += bool(rec["accepted"])
         tot["plain_after"] += ok is True
+        tot["robust_after"] += bool(robust_plain_pass(*sys_, c.P).passes)
         tot["verified"] += ver
-        ru = [rec.get(k) for k in ("rounding_units_before", "rounding_units_after")]
+        last = rec if rec["accepted"] else rec.get("last_try", {})   # a rejected refinement: its last try
+        ru = [rec.get("rounding_units_before"), last.get("rounding_units_after")]
         ru = ["-" if x is None else f"{x:.2g}" for x in ru]
-        print(f"| {seed} | {sys_[0].shape[0]} | {meta['m']} | {meta['cond']:.0f} | {rec['plain_lmax_before']:.3g} | "
-              f"{rec.get('plain_lmax_after', float('nan')):.3g} | {ru[0]} | {ru[1]} | "
-              f"{rec.get('solver', {}).get('solver', '-')} | {rec['accepted']} | {ok} | {ver} | {sec:.2f} |",
+        print(f"| {seed} | {sys_[0].shape[0]} | {meta['m']} | {meta['cond']:.0f} | "
+              f"{rec.get('plain_lmax_before', float('nan')):.3g} | {last.get('plain_lmax_after', float('nan')):.3g} | "
+              f"{last.get('plain_fraction_after', float('nan')):.2f} | {ru[0]} | {ru[1]} | "
+              f"{last.get('solver', {}).get('solver', '-')} | {rec['accepted']} | {ok} | {ver} | {sec:.2f} |",
               flush=True)
     print()
     print(f"certified {tot['certified']}; the first certificate passes the plain check on {tot['plain_before']}; "
           f"of the {tot['failing']} others the refinement was accepted on {tot['accepted']}, the plain check "
-          f"passes on {tot['plain_after']}, verify() True on {tot['verified']}; refinement time median "
+          f"passes on {tot['plain_after']} (in most summation orders: {tot['robust_after']}), verify() True on "
+          f"{tot['verified']}; refinement time median "
           f"{np.median(secs) if secs else float('nan'):.2f} s, max {max(secs) if secs else float('nan'):.2f} s")
 
 

@@ -189,9 +189,10 @@ def test_ill_conditioned_siso_certificate_is_proved_by_the_high_precision_retry(
     assert c.verdict.value == "certified" and c.verify()          # independent: the numpy check
     r = rigorous_kyp_check(*s, c.P)
     assert r.proved is True and "retry" in r.details                # decided by the retry
-    # refined in the given metric (the default), the margin is wide enough for 53 bits
+    # at the defaults (the given-metric candidate here passes a plain check in too few summation orders to be
+    # kept, so the certificate may be the first one): whatever is reported is proved
     c2 = certify_spr(s)
-    assert c2.evidence["given_refinement"]["accepted"] and c2.verify()
+    assert c2.verify()
     assert rigorous_kyp_check(*s, c2.P).proved is True
     w, V = np.linalg.eigh(c.P)
     bad = c.P - 2.0 * w[0] * np.outer(V[:, 0], V[:, 0])

@@ -121,14 +121,16 @@ An eigenvalue decidedly in the open right half-plane is REFUTED.
     check, not ``t*``, decides).
 ``given_refine_max_states`` (150), ``given_refine_seconds`` (5)
     When a strict certificate built in a working realization does not pass
-    a plain double-precision KYP check in the given coordinates
-    (:func:`lmispr.certify.checks.plain.plain_kyp_margin`), and the system
-    has at most ``given_refine_max_states`` states (0 switches this off), a
-    margin-maximising ``P`` in the given metric is solved for (Clarabel up to
-    30 states, SCS above; within ``given_refine_seconds`` in all) and
-    replaces the first certificate
-    only if it passes the independent check and the plain check; see
-    :mod:`lmispr.certify.continuous.given` and
+    a plain double-precision KYP check in the given coordinates in most
+    summation orders (:func:`lmispr.certify.checks.plain.robust_plain_pass`),
+    or does not transfer (``certificate_transfers``), and the system has at
+    most ``given_refine_max_states`` states (0 switches this off), margin
+    SDPs are solved (Clarabel up to 30 states, SCS above; within
+    ``given_refine_seconds`` in all): first in the working metric, to gain
+    the transfer, then in the given metric, to pass the plain check. A
+    result replaces the certificate only if it passes the independent check
+    and, respectively, gains the transfer or passes the plain check without
+    losing the transfer; see :mod:`lmispr.certify.continuous.given` and
     ``evidence["given_refinement"]``.
 ``lmi_memory_fraction`` (0.25)
     The LMI's memory budget as a fraction of the physical memory (at most
@@ -274,11 +276,18 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
     """Replace a checked certificate by one that also passes a plain check in the given coordinates, if found
     (:mod:`lmispr.certify.continuous.given`); the record goes to ``evidence["given_refinement"]``."""
     null_dim = out.evidence.get("null_dim")              # set by every check of a working-realization certificate
-    P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict,
-                                      None if null_dim is None else int(null_dim), tols,
-                                      keep_transfer=bool(out.evidence.get("certificate_transfers", False)),
-                                      transfer={k: out.evidence[k] for k in ("transfer_margin", "transfer_perturbation")
-                                                if k in out.evidence})
+    try:
+        P, Pw, rec, chk = refine_in_given(data, out.working, out.T, out.P, out.P_working, strict,
+                                          None if null_dim is None else int(null_dim), tols,
+                                          keep_transfer=bool(out.evidence.get("certificate_transfers", False)),
+                                          transfer={k: out.evidence[k] for k in ("transfer_margin",
+                                                                                 "transfer_perturbation")
+                                                    if k in out.evidence})
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError, MemoryError) as exc:
+        # the refinement only improves a certificate already checked: it never costs the verdict
+        out.evidence["given_refinement"] = {"attempted": True, "accepted": False,
+                                            "error": f"{type(exc).__name__}: {exc}"[:300]}
+        return
     out.evidence["given_refinement"] = rec
     if chk is not None:
         out.P, out.P_working = P, Pw

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PlainMargin", "plain_kyp_margin", "rounding_units", "rounding_weights"]
+__all__ = ["PlainMargin", "RobustPlain", "plain_kyp_margin", "robust_plain_pass", "rounding_units", "rounding_weights"]
 
 #: The relative residual ``||P B - C'|| / (||P|| ||B|| + ||C||)`` a plain check accepts for ``D = 0``.
 PLAIN_EQ_RTOL = 1e-8
@@ -100,6 +100,68 @@ def plain_kyp_margin(A: Any, B: Any, C: Any, D: Any, P: Any) -> PlainMargin:
     return PlainMargin(bool(ok), lP, lM, res)
 
 
+#: The number of seeded symmetric permutations of the state (other summation orders of the same check) that
+#: :func:`robust_plain_pass` tries, and the fraction of them that must pass.
+ROBUST_ORDERS = 16
+ROBUST_FRACTION = 0.875
+
+
+@dataclass(frozen=True)
+class RobustPlain:
+    """The plain check in the given order and in ``orders`` other summation orders.
+
+    Attributes
+    ----------
+    passes : bool
+        The check passes in the given order *and* in at least
+        ``ROBUST_FRACTION`` (7/8) of the other orders.
+    given : PlainMargin
+        The check in the given order (what a user who runs it sees here).
+    fraction : float
+        The fraction of the permuted orders in which it passes (nan when not
+        run, because the given order already fails).
+    """
+
+    passes: bool
+    given: PlainMargin
+    fraction: float
+
+
+def robust_plain_pass(A: Any, B: Any, C: Any, D: Any, P: Any, orders: int = ROBUST_ORDERS,
+                      seed: int = 0) -> RobustPlain:
+    """Does the plain check pass whatever the order of summation, not only in this BLAS's?
+
+    The computed eigenvalue of a plain check is exact for a matrix within
+    rounding of the KYP matrix; which matrix depends on the order in which
+    the products are summed, hence on the BLAS kernel and the machine. When
+    the margin is below that rounding (``rounding_units`` well below 1), the
+    check passes or fails by how the rounding falls, so a single pass on this
+    machine says little about a user's. This runs the same check on
+    ``orders`` seeded symmetric permutations of the state (``P[p][:, p]``,
+    ``A[p][:, p]``, ``B[p]``, ``C[:, p]``: the same eigenvalues in exact
+    arithmetic, other summation orders in floating point) and calls it a pass
+    only if the given order passes and at least 7/8 of the others do.
+
+    Examples
+    --------
+    >>> r = robust_plain_pass([[-1.0]], [[1.0]], [[2.0]], [[0.0]], [[2.0]])
+    >>> r.passes, r.fraction
+    (True, 1.0)
+    """
+    A, B, C, D, P = (np.asarray(X, dtype=float) for X in (A, B, C, D, P))
+    first = plain_kyp_margin(A, B, C, D, P)
+    n = A.shape[0]
+    if not first.passes or n < 2 or orders <= 0:
+        return RobustPlain(bool(first.passes), first, float("nan") if not first.passes else 1.0)
+    rng = np.random.default_rng(seed)
+    ok = 0
+    for _ in range(int(orders)):
+        q = rng.permutation(n)
+        ok += plain_kyp_margin(A[np.ix_(q, q)], B[q], C[:, q], D, P[np.ix_(q, q)]).passes
+    frac = ok / float(orders)
+    return RobustPlain(bool(frac >= ROBUST_FRACTION), first, frac)
+
+
 #: The unit roundoff of IEEE double precision.
 _U = float(np.finfo(float).eps) / 2.0
 
@@ -120,8 +182,16 @@ def rounding_units(given: Any, P: Any, working: Any, T: Any, P_working: Any) -> 
     the margin of ``-M`` in the metric of its own rounding. It is computed
     without forming ``M`` in the given coordinates: ``-M = T^-T (-M_w) T^-1``
     with ``M_w`` the KYP matrix of ``P_working`` in the working realization
-    (``x_given = T x_working``), so ``rho u = 1 / sigma_max(W^1/2 T R^-1)^2``
-    with ``-M_w = R' R`` (a Cholesky factor of the Jacobi-scaled matrix).
+    (``x_given = T x_working``), so ``rho u = 1 / sigma_max(W^1/2 T S R^-1)^2``
+    with ``S (-M_w) S = R' R`` (``S`` the Jacobi scaling, ``R`` its Cholesky
+    factor).
+
+    It is therefore the margin of the *mapped working certificate*
+    ``T^-T P_working T^-1`` on the system exactly similar to the working one.
+    When the certificate transfers (``certificate_transfers``) that is the
+    stored ``P`` on the stored data to within about 1 % (measured against
+    256-bit arithmetic); when it does not, the stored ``P``'s own margin can
+    differ from it, even in sign.
 
     What it says. Forming ``M`` (two products, a sum and the symmetrisation)
     perturbs it by ``E`` with ``|E| <= (gamma_n + 2u) N`` entrywise, so
@@ -178,17 +248,17 @@ def rounding_units(given: Any, P: Any, working: Any, T: Any, P_working: Any) -> 
     if not np.all(dg > 0):
         return None
     s = 1.0 / np.sqrt(dg)
-    try:
-        R = np.linalg.cholesky(s[:, None] * Mw * s[None, :]).T      # S (-M_w) S = R' R
-    except np.linalg.LinAlgError:
-        return None
-    if not np.all(np.isfinite(w)) or not np.all(w > 0):
+    if not np.all(np.isfinite(w)) or not np.all(w > 0) or not np.all(np.isfinite(Mw)):
         return None
     from scipy.linalg import solve_triangular
 
-    # -M_w = (R S^-1)' (R S^-1): Y = W^1/2 K S R^-1
-    Y = solve_triangular(R, ((np.sqrt(w)[:, None] * K) * s[None, :]).T, trans="T", lower=False).T
-    smax = float(np.linalg.norm(Y, 2))
+    try:
+        R = np.linalg.cholesky(s[:, None] * Mw * s[None, :]).T      # S (-M_w) S = R' R
+        # -M_w = (R S^-1)' (R S^-1): Y = W^1/2 K S R^-1
+        Y = solve_triangular(R, ((np.sqrt(w)[:, None] * K) * s[None, :]).T, trans="T", lower=False).T
+        smax = float(np.linalg.norm(Y, 2))
+    except (np.linalg.LinAlgError, ValueError):
+        return None
     if not np.isfinite(smax) or smax <= 0:
         return None
     return 1.0 / (_U * smax * smax)

@@ -27,16 +27,20 @@ maximises the margin in the **given** metric::
 (``S`` the Jacobi scaling of the first certificate ``P_w0``; ``T'T``
 normalised in the scaled coordinates; with a floor ``+ f I`` on the working
 margin when the result would lose ``certificate_transfers``), because ``-(P A + A' P) >= t I`` in
-the given coordinates is ``-(P_w A_w + A_w' P_w) >= t T'T``. The new ``P_w``
-is polished so that ``P B = C'`` holds in both coordinate systems, and it
-replaces the first certificate only when it passes the certifier's
-independent check (:func:`lmispr.certify.checks.kyp.check_certificate`) *and*
-the plain check in the given coordinates, and keeps ``certificate_transfers``
-True if the first one had it; otherwise the first certificate is
-kept. Either way ``evidence["given_refinement"]`` says what was done, with
-``rounding_units`` (:func:`lmispr.certify.checks.plain.rounding_units`) of
-the certificate before and after: its margin in units of the rounding of the
-plain check itself.
+the given coordinates is ``-(P_w A_w + A_w' P_w) >= t T'T``. Each new ``P_w``
+is polished so that ``P B = C'`` holds in both coordinate systems and must
+pass the certifier's independent check
+(:func:`lmispr.certify.checks.kyp.check_certificate`). The step-1 result is
+kept if it gains ``certificate_transfers``; the step-2 result only if it
+also passes the plain check in the given coordinates *in most summation
+orders* (:func:`lmispr.certify.checks.plain.robust_plain_pass`: the given
+order and at least 7/8 of 16 seeded permutations of the state, so that the
+pass does not hang on how this machine's BLAS rounds), and keeps
+``certificate_transfers`` True if the certificate had it. Otherwise the
+certificate before that step is kept. ``evidence["given_refinement"]`` says
+what was done (each SDP in ``tries``), with ``rounding_units``
+(:func:`lmispr.certify.checks.plain.rounding_units`) before and after: the
+margin in units of the rounding of the plain check itself.
 
 **Solvers.** Clarabel (interior point, ``O(n^6)``: 0.3 s at n = 21, 5 s at
 n = 42) is tried first up to ``GIVEN_REFINE_IP_FIRST_STATES = 30`` states;
@@ -70,7 +74,7 @@ import numpy as np
 from ...memory import memory_budget
 from ...systems import StateSpaceData, symmetrize
 from ..checks.kyp import check_certificate
-from ..checks.plain import plain_kyp_margin, rounding_units
+from ..checks.plain import robust_plain_pass, rounding_units
 from ..numerics.reduction import polish_equality
 from .lmi import LMI_MEMORY_FRACTION, lmi_resource_estimate
 
@@ -99,7 +103,9 @@ GIVEN_REFINE_SCS_ITERATIONS = 1500
 #: The largest state dimension at which Clarabel (interior point, ``O(n^6)`` time) is tried at all.
 GIVEN_REFINE_CLARABEL_MAX_STATES = 50
 
-#: The solver's time limit for the refinement (seconds); a timeout keeps the first certificate.
+#: The time budget of the whole refinement (seconds), shared by all its SDPs (tolerance
+#: ``given_refine_seconds``); SCS's iteration limit grows with it. When it runs out, the certificate of the
+#: last accepted step (or the first one) is kept.
 GIVEN_REFINE_SECONDS = 5.0
 
 
@@ -125,8 +131,10 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
     sd = 1.0 / np.sqrt(np.maximum(np.abs(np.diag(P_w0)), 1e-300))
     W = np.outer(sd, sd)
     G = symmetrize(np.asarray(metric, dtype=float))      # the target metric in working coordinates
+    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(W)) and np.all(np.isfinite(P_w0))):
+        return None, {"status": "metric or first certificate not finite"}
     g = float(np.linalg.norm(W * G[:n, :n], 2))          # ... normalised in the Jacobi-scaled ones
-    if not np.isfinite(g) or g <= 0 or not np.all(np.isfinite(G)):
+    if not np.isfinite(g) or g <= 0:
         return None, {"status": "metric not finite"}
     G = G / g
     Mw = G[:n, :n]                                       # S Mw S has norm 1
@@ -159,7 +167,8 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
             break
         opts = ({"time_limit": left, "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 300}
                 if name == "CLARABEL" else {"time_limit_secs": left, "eps_abs": 1e-9, "eps_rel": 1e-9,
-                                            "max_iters": GIVEN_REFINE_SCS_ITERATIONS})
+                                            "max_iters": int(GIVEN_REFINE_SCS_ITERATIONS
+                                                             * max(1.0, left / GIVEN_REFINE_SECONDS))})
         t0 = time.perf_counter()
         try:
             with warnings.catch_warnings():
@@ -201,7 +210,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
                     strict: bool, null_dim: int | None, tols: Mapping[str, float], *, keep_transfer: bool = False,
                     transfer: Mapping[str, float] | None = None
                     ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
-    """A certificate that passes a plain check in the given coordinates, when one is found.
+    """A certificate that transfers and passes a plain check in the given coordinates, when one is found.
 
     Parameters
     ----------
@@ -230,10 +239,11 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     transfer : mapping, optional
         The first certificate's ``transfer_margin`` and
         ``transfer_perturbation`` (evidence of the check). With
-        ``keep_transfer`` the SDP keeps a working margin of
-        ``min(transfer_margin, TRANSFER_FLOOR_FACTOR * transfer_perturbation)``
-        (see :func:`_margin_sdp`), so that the refined certificate can still
-        transfer; the check decides.
+        ``keep_transfer``, a given-metric result that loses the transfer is
+        solved again with a floor on the working margin (see
+        :func:`_margin_sdp`): first
+        ``min(transfer_margin, TRANSFER_FLOOR_FACTOR * transfer_perturbation)``,
+        then ``transfer_margin``; the check decides.
 
     Returns
     -------
@@ -243,11 +253,15 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         ``evidence["given_refinement"]``: ``plain_before`` (did the first
         ``P`` pass the plain check; None when it was not run, because nothing
         could follow: no working realization, not strict, ``n`` over the
-        limit), ``attempted``, ``accepted``, the plain
-        ``lambda_max`` before and after, ``rounding_units_before`` and
-        ``_after`` (:func:`lmispr.certify.checks.plain.rounding_units`), the
-        solvers' statuses, ``tries`` (one record per working-margin floor
-        tried), ``seconds`` in all; or why it was not attempted.
+        limit), ``plain_fraction_before`` (the fraction of permuted summation
+        orders in which it passes), ``attempted``, ``accepted``,
+        ``rounding_units_before`` (:func:`lmispr.certify.checks.plain.rounding_units`),
+        ``tries`` (one record per SDP: ``goal``, ``floor``, ``solver``,
+        ``rounding_units_after``, ``plain_lmax_after``,
+        ``plain_fraction_after``, ``accepted`` or ``rejected``), ``seconds``
+        in all; for an accepted refinement the accepted try's fields at the
+        top level, for a rejected one ``rejected`` and ``last_try``; or why it
+        was not attempted (``not_attempted``).
     check : dict or None
         The independent check's ``(margins, info)`` of the accepted
         certificate (None when the first one is kept).
@@ -276,15 +290,16 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     elif n > max_n:
         why = f"n = {n} > given_refine_max_states = {max_n}"
     else:
-        before = plain_kyp_margin(given.A, given.B, given.C, given.D, P)
-        rec.update(plain_before=bool(before.passes), plain_lmax_before=before.lmax_kyp)
+        before = robust_plain_pass(given.A, given.B, given.C, given.D, P)
+        rec.update(plain_before=bool(before.passes), plain_lmax_before=before.given.lmax_kyp,
+                   plain_fraction_before=before.fraction)
         if before.passes and keep_transfer:
             why = "the certificate passes the plain check"
         else:
             rec["rounding_units_before"] = rounding_units(given, P, working, T, P_working)
             budget = memory_budget(tols.get("lmi_memory_fraction", LMI_MEMORY_FRACTION))
             r = 0 if zero_D else given.ninputs
-            solvers = tuple(s for s in refine_solvers(n) if lmi_resource_estimate(n, r, s)["bytes"] <= budget)
+            solvers = tuple(s for s in refine_solvers(n + r) if lmi_resource_estimate(n, r, s)["bytes"] <= budget)
             if not solvers:
                 need = lmi_resource_estimate(n, r, "SCS")["bytes"]
                 why = (f"the SDP needs about {need / 2**30:.2g} GiB, over the budget of "
@@ -331,7 +346,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     if floors and keep_transfer and transfer:
         m0, mv = (float(transfer.get(k, np.nan)) for k in ("transfer_margin", "transfer_perturbation"))
         if np.isfinite(m0) and np.isfinite(mv) and m0 > 0:
-            floors += sorted({min(m0, TRANSFER_FLOOR_FACTOR * max(mv, 0.0)), m0})
+            floors += sorted({min(m0, TRANSFER_FLOOR_FACTOR * max(mv, 0.0)), m0} - {0.0})
     for floor in floors:
         if left() <= 0:
             break
@@ -345,8 +360,11 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
             break                                   # a floor only helps a lost transfer
     if gained is not None:
         return _finish(rec, gained, t_start)
-    last = tries[-1] if tries else {}
-    rec.update({k: v for k, v in last.items() if k not in ("floor", "goal", "accepted")})
+    if tries:
+        rec["rejected"] = tries[-1].get("rejected", "")
+        rec["last_try"] = tries[-1]
+    else:
+        rec["rejected"] = f"no time left for an SDP (given_refine_seconds = {seconds:g})"
     rec["seconds"] = time.perf_counter() - t_start
     return P, P_working, rec, None
 
@@ -377,13 +395,9 @@ def _one_refinement(given: StateSpaceData, working: StateSpaceData, T: np.ndarra
         return None, None, rec, None
     Pw_new = polish_equality(Pw_new, working, null_dim)
     P_new = polish_equality(symmetrize(Ti.T @ Pw_new @ Ti), given, null_dim)
-    after = plain_kyp_margin(given.A, given.B, given.C, given.D, P_new)
-    rec["plain_lmax_after"] = after.lmax_kyp
     rec["rounding_units_after"] = rounding_units(given, P_new, working, T, Pw_new)
-    rec["plain_after_passes"] = bool(after.passes)
-    if need_plain and not after.passes:
-        rec["rejected"] = "the refined P does not pass the plain check either"
-        return None, None, rec, None
+    # the independent check and the transfer first: they do not depend on how the rounding of a plain check
+    # falls, so which floor is tried next does not either
     ok, margins, chk = check_certificate(given, P_new, strict, null_dim, tols, working=working, T=T,
                                          P_working=Pw_new)
     if not ok:
@@ -392,6 +406,15 @@ def _one_refinement(given: StateSpaceData, working: StateSpaceData, T: np.ndarra
     if need == "transfer" and not chk.get("certificate_transfers", False):
         rec["rejected"] = ("the refined working certificate does not transfer to the given system "
                            "(certificate_transfers would be False)")
+        return None, None, rec, None
+    after = robust_plain_pass(given.A, given.B, given.C, given.D, P_new)
+    rec["plain_lmax_after"] = after.given.lmax_kyp
+    rec["plain_fraction_after"] = after.fraction
+    rec["plain_after_passes"] = bool(after.passes)
+    if need_plain and not after.passes:
+        rec["rejected"] = ("the refined P does not pass the plain check either" if not after.given.passes else
+                           f"the refined P passes the plain check in only {after.fraction:.0%} of the summation "
+                           "orders tried (a pass by chance)")
         return None, None, rec, None
     rec["accepted"] = True
     return P_new, Pw_new, rec, {"margins": margins, "info": chk}
