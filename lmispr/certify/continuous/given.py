@@ -316,7 +316,11 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     metric = T.T @ T
     seconds = float(tols.get("given_refine_seconds", GIVEN_REFINE_SECONDS))
     t_start = time.perf_counter()
-    Ti = np.linalg.inv(T)
+    try:
+        Ti = np.linalg.inv(T)
+    except np.linalg.LinAlgError:
+        rec["rejected"] = "the similarity T is singular"
+        return P, P_working, rec, None
     tries: list[dict[str, Any]] = []
     rec["tries"] = tries
     P_w0 = np.asarray(P_working, dtype=float)
