@@ -221,11 +221,11 @@ def test_refinement_above_30_states_is_solved_by_scs():
 
 
 def test_a_lost_transfer_is_retried_with_a_working_margin_floor():
-    """Seed 47 of the benchmark's draw: the unconstrained SDP loses ``certificate_transfers``, so the SDP is
-    solved again with a floor on the working margin. (Whether that result then passes the plain check in most
-    summation orders depends on the BLAS kernel: on this machine's default, Sandybridge and Nehalem kernels it
-    does on two of three; the transfer is never lost.)"""
-    sys_ = _moved_structure(47)
+    """Seed 170 of the benchmark's draw: the unconstrained SDP loses ``certificate_transfers``, so the SDP is
+    solved again with a floor on the working margin (on OpenBLAS's default, Sandybridge and Nehalem kernels
+    alike); the transfer is never lost, and a floored result is kept only if it passes the plain check in most
+    summation orders."""
+    sys_ = _moved_structure(170)
     first = certify_spr(sys_, given_refine_max_states=0)
     assert first.evidence["certificate_transfers"] is True
     c = certify_spr(sys_)
@@ -242,12 +242,12 @@ def test_a_lost_transfer_is_retried_with_a_working_margin_floor():
 
 
 def test_a_certificate_that_does_not_transfer_gains_it_from_the_working_margin():
-    """A 42-state structure in coordinates of condition 1e3 (corpus): the first certificate's working margin is
-    below the similarity's perturbation; the working-margin SDP raises it above (the plain check stays below
-    its resolution there: the margin in the given coordinates is 2e-3 rounding units)."""
+    """A 103-state structure in coordinates of condition 1e3 (corpus): the first certificate's working margin
+    is below the similarity's perturbation; the working-margin SDP (SCS) raises it above (the plain check stays
+    below its resolution there: the margin in the given coordinates is 2e-4 rounding units at best)."""
     from tests.invariance_corpus import corpus
 
-    case = next(c for c in corpus("full") if c.name == "struct-modal-N20-m2-c1e+03-1")
+    case = next(c for c in corpus("full") if c.name == "struct-modal-N50-m3-c1e+03-0")
     off = certify_spr(case.sys, given_refine_max_states=0)
     assert off.verdict.value == "certified" and off.evidence["certificate_transfers"] is False
     c = certify_spr(case.sys)
@@ -264,7 +264,7 @@ def test_a_wrong_transfer_step_is_never_accepted(monkeypatch):
     """The transfer step does not need the plain check: the independent check alone must reject a wrong P."""
     from tests.invariance_corpus import corpus
 
-    case = next(c for c in corpus("full") if c.name == "struct-modal-N20-m2-c1e+03-1")
+    case = next(c for c in corpus("full") if c.name == "struct-modal-N50-m3-c1e+03-0")
     first = certify_spr(case.sys, given_refine_max_states=0)
 
     def tampered(work, metric, P_w0, zero_D, seconds, solvers=("CLARABEL",), floor=0.0):
@@ -278,3 +278,43 @@ def test_a_wrong_transfer_step_is_never_accepted(monkeypatch):
     assert rec["tries"][0]["goal"] == "certificate_transfers"
     assert "independent check" in rec["tries"][0]["rejected"] and not rec["accepted"]
     assert np.array_equal(c.P, first.P) and c.verify() and c.evidence["certificate_transfers"] is False
+
+
+@pytest.mark.parametrize("name", ["struct-modal-N10-m1-c1e+03-1", "stiff-m1-1"])
+def test_certificate_transfers_by_the_norm_of_the_product(name):
+    """The product of the norms ``||P_w|| ||T^-1|| ||R_A||`` does not decide the transfer on these corpus cases;
+    the norm of the product does, and it covers the perturbation formed from the residuals computed exactly
+    (256-bit ball arithmetic on the stored floats)."""
+    flint = pytest.importorskip("flint")
+    from tests.invariance_corpus import corpus
+
+    case = next(c for c in corpus("full") if c.name == name)
+    A, B, C, D = (np.asarray(x, float) for x in case.sys)
+    c = certify_spr(case.sys, given_refine_max_states=0)
+    e = c.evidence
+    w, T, Pw = c.working, c.T, c.P_working
+    Ti = np.linalg.inv(T)
+    from lmispr.certify.numerics.decisions import norm_bound
+
+    nP, nTi = norm_bound(Pw), norm_bound(Ti)                    # the first bound of checks.kyp._transfer
+    cheap = 2 * nP * nTi * np.linalg.norm(A @ T - T @ w.A) + 2 * (nP * nTi * np.linalg.norm(T @ w.B - B)
+                                                                   + np.linalg.norm(C @ T - w.C))
+    assert cheap > e["transfer_margin"] > e["transfer_perturbation"] and e["certificate_transfers"] is True
+
+    def exact(X, Y, U, V):
+        old = flint.ctx.prec
+        flint.ctx.prec = 256
+        try:
+            M = [flint.arb_mat([[flint.arb(float(x)) for x in row] for row in np.atleast_2d(Q)]) for Q in (X, Y, U, V)]
+            R = M[0] * M[1] - M[2] * M[3]
+            return np.array([[float(R[i, j].mid()) for j in range(R.ncols())] for i in range(R.nrows())])
+        finally:
+            flint.ctx.prec = old
+
+    n = A.shape[0]
+    G = Pw @ Ti
+    move = (2 * np.linalg.norm(G @ exact(A, T, T, w.A), 2)
+            + 2 * (np.linalg.norm(G @ exact(T, w.B, np.eye(n), B), 2)
+                   + np.linalg.norm(exact(C, T, np.eye(C.shape[0]), w.C), 2)))
+    assert move <= e["transfer_perturbation"]
+    assert c.verify()

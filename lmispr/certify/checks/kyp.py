@@ -548,12 +548,16 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     """Does the certificate survive the perturbation that makes the working realization exactly similar?
 
     The given system is exactly similar to ``(A_w + F_A, B_w + F_B, C_w + F_C, D)``
-    with ``||F_A|| <= ||T^-1|| r_A`` and so on (the residuals of
-    :func:`similarity_residuals` times their magnitudes); the compressed KYP
-    matrix at ``P_w`` moves by at most
-    ``2 ||P_w|| ||F_A|| + 2 (||P_w|| ||F_B|| + ||F_C||)``. The certificate
-    transfers (to first order) when that is below ``lambda_min`` of its
-    negative.
+    with ``F_A = T^-1 R_A``, ``R_A = A T - T A_w`` (``F_B = -T^-1 R_B``,
+    ``F_C = R_C`` likewise; the residuals of :func:`similarity_residuals`);
+    the compressed KYP matrix at ``P_w`` moves by at most
+    ``2 ||P_w F_A|| + 2 (||P_w F_B|| + ||F_C||)``, bounded first by
+    ``2 ||P_w|| ||T^-1|| ||R_A|| + ...`` and, when that does not decide, by
+    ``2 ||(P_w T^-1) R_A||_F + ...`` with the products' rounding added
+    (often orders of magnitude smaller: the product of the norms ignores
+    that ``P_w`` and ``T^-1`` are large in different directions). The
+    certificate transfers (to first order, with the computed residuals) when
+    that is below ``lambda_min`` of its negative.
     """
     aT = np.abs(T)
     A, B, C = system.A, system.B, system.C
@@ -571,6 +575,22 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     L = symmetrize(_times_sparse(P_w, working.A) + _times_sparse(P_w.T, working.A).T)
     R1 = symmetrize(split.W1.T @ (working.D + working.D.T) @ split.W1)
     margin = float(np.linalg.eigvalsh(-np.block([[L, E1], [E1.T, -R1]]))[0])
+    if not margin > move and np.isfinite(margin) and margin > 0:
+        # the same first-order bound with the norm of the product for the product of the norms:
+        # ||P_w F_A|| = ||(P_w T^-1) R_A|| <= ||P_w|| ||T^-1|| ||R_A|| (likewise for B); three n^3 products, only
+        # when the cheap bound does not decide. The products' own rounding is added.
+        Ti_ = np.linalg.inv(T) if Ti is None else Ti
+        G = P_w @ Ti_
+        RA = A @ T - _times_sparse(T, working.A)
+        RB = T @ working.B - B
+        RC = C @ T - working.C
+        g = gamma(T.shape[0] + 2)
+        aG = np.abs(G)
+        dA = float(np.linalg.norm(G @ RA)) + g * float(np.linalg.norm(aG @ np.abs(RA)))
+        dB = float(np.linalg.norm(G @ RB)) + g * float(np.linalg.norm(aG @ np.abs(RB)))
+        tight = 2.0 * dA + 2.0 * (dB + float(np.linalg.norm(RC)))
+        if np.isfinite(tight):
+            move = min(move, tight)
     return {"certificate_transfers": bool(margin > move), "transfer_margin": margin, "transfer_perturbation": move}
 
 
