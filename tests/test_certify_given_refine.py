@@ -221,11 +221,11 @@ def test_refinement_above_30_states_is_solved_by_scs():
 
 
 def test_a_lost_transfer_is_retried_with_a_working_margin_floor():
-    """Seed 170 of the benchmark's draw: the unconstrained SDP loses ``certificate_transfers``, so the SDP is
+    """Seed 40 of the benchmark's draw: the unconstrained SDP loses ``certificate_transfers``, so the SDP is
     solved again with a floor on the working margin (on OpenBLAS's default, Sandybridge and Nehalem kernels
     alike); the transfer is never lost, and a floored result is kept only if it passes the plain check in most
     summation orders."""
-    sys_ = _moved_structure(170)
+    sys_ = _moved_structure(40)
     first = certify_spr(sys_, given_refine_max_states=0)
     assert first.evidence["certificate_transfers"] is True
     c = certify_spr(sys_)
@@ -242,12 +242,12 @@ def test_a_lost_transfer_is_retried_with_a_working_margin_floor():
 
 
 def test_a_certificate_that_does_not_transfer_gains_it_from_the_working_margin():
-    """A 103-state structure in coordinates of condition 1e3 (corpus): the first certificate's working margin
+    """A 42-state structure in coordinates of condition 1e3 (corpus): the first certificate's working margin
     is below the similarity's perturbation; the working-margin SDP (SCS) raises it above (the plain check stays
-    below its resolution there: the margin in the given coordinates is 2e-4 rounding units at best)."""
+    below its resolution there: the margin in the given coordinates is 5e-3 rounding units at best)."""
     from tests.invariance_corpus import corpus
 
-    case = next(c for c in corpus("full") if c.name == "struct-modal-N50-m3-c1e+03-0")
+    case = next(c for c in corpus("full") if c.name == "struct-modal-N20-m2-c1e+03-1")
     off = certify_spr(case.sys, given_refine_max_states=0)
     assert off.verdict.value == "certified" and off.evidence["certificate_transfers"] is False
     c = certify_spr(case.sys)
@@ -264,7 +264,7 @@ def test_a_wrong_transfer_step_is_never_accepted(monkeypatch):
     """The transfer step does not need the plain check: the independent check alone must reject a wrong P."""
     from tests.invariance_corpus import corpus
 
-    case = next(c for c in corpus("full") if c.name == "struct-modal-N50-m3-c1e+03-0")
+    case = next(c for c in corpus("full") if c.name == "struct-modal-N20-m2-c1e+03-1")
     first = certify_spr(case.sys, given_refine_max_states=0)
 
     def tampered(work, metric, P_w0, zero_D, seconds, solvers=("CLARABEL",), floor=0.0):

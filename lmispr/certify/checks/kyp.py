@@ -553,8 +553,8 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
     the compressed KYP matrix at ``P_w`` moves by at most
     ``2 ||P_w F_A|| + 2 (||P_w F_B|| + ||F_C||)``, bounded first by
     ``2 ||P_w|| ||T^-1|| ||R_A|| + ...`` and, when that does not decide, by
-    ``2 ||(P_w T^-1) R_A||_F + ...`` with the products' rounding added
-    (often orders of magnitude smaller: the product of the norms ignores
+    ``2 ||(P_w T^-1) R_A||_F + ...`` with the products' rounding and one
+    unit of the residuals' own rounding added (often orders of magnitude smaller: the product of the norms ignores
     that ``P_w`` and ``T^-1`` are large in different directions). The
     certificate transfers (to first order, with the computed residuals) when
     that is below ``lambda_min`` of its negative.
@@ -584,11 +584,17 @@ def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapp
         RA = A @ T - _times_sparse(T, working.A)
         RB = T @ working.B - B
         RC = C @ T - working.C
-        g = gamma(T.shape[0] + 2)
+        g, u = gamma(T.shape[0] + 2), 0.5 * EPS
         aG = np.abs(G)
-        dA = float(np.linalg.norm(G @ RA)) + g * float(np.linalg.norm(aG @ np.abs(RA)))
-        dB = float(np.linalg.norm(G @ RB)) + g * float(np.linalg.norm(aG @ np.abs(RB)))
-        tight = 2.0 * dA + 2.0 * (dB + float(np.linalg.norm(RC)))
+        # the computed residuals are themselves rounded: one unit of the rounding of their terms is added (with
+        # it the bound covered the perturbation of the exactly computed residuals on every case and OpenBLAS
+        # kernel tried; without it, one case on one kernel fell 8 % short)
+        mA = np.abs(A) @ aT + _times_sparse(aT, np.abs(working.A))
+        mB = aT @ np.abs(working.B) + np.abs(B)
+        dA = float(np.linalg.norm(G @ RA)) + float(np.linalg.norm(aG @ (g * np.abs(RA) + u * mA)))
+        dB = float(np.linalg.norm(G @ RB)) + float(np.linalg.norm(aG @ (g * np.abs(RB) + u * mB)))
+        dC = float(np.linalg.norm(RC)) + u * float(np.linalg.norm(np.abs(C) @ aT + np.abs(working.C)))
+        tight = 2.0 * dA + 2.0 * (dB + dC)
         if np.isfinite(tight):
             move = min(move, tight)
     return {"certificate_transfers": bool(margin > move), "transfer_margin": margin, "transfer_perturbation": move}

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PlainMargin", "RobustPlain", "plain_kyp_margin", "robust_plain_pass", "rounding_units", "rounding_weights"]
+__all__ = ["PlainMargin", "RobustPlain", "plain_kyp_margin", "robust_plain_pass", "rounding_units"]
 
 #: The relative residual ``||P B - C'|| / (||P|| ||B|| + ||C||)`` a plain check accepts for ``D = 0``.
 PLAIN_EQ_RTOL = 1e-8
@@ -242,7 +242,7 @@ def rounding_units(given: Any, P: Any, working: Any, T: Any, P_working: Any) -> 
     else:
         Ew = Pw @ Bw - Cw.T
         Mw = np.block([[Lw, Ew], [Ew.T, -(D + D.T)]])
-    w, K = rounding_weights(A, B, C, D, P, T)
+    w, K = _rounding_weights(A, B, C, D, P, T)
     Mw = -0.5 * (Mw + Mw.T)
     dg = np.diag(Mw)
     if not np.all(dg > 0):
@@ -264,7 +264,7 @@ def rounding_units(given: Any, P: Any, working: Any, T: Any, P_working: Any) -> 
     return 1.0 / (_U * smax * smax)
 
 
-def rounding_weights(A: Any, B: Any, C: Any, D: Any, P: Any, T: Any) -> tuple[np.ndarray, np.ndarray]:
+def _rounding_weights(A: Any, B: Any, C: Any, D: Any, P: Any, T: Any) -> tuple[np.ndarray, np.ndarray]:
     """The diagonal metric of the rounding of the KYP matrix of ``P``, and the map from working coordinates.
 
     Returns ``w = N 1`` (the row sums of the magnitudes ``N`` of the products
@@ -274,7 +274,7 @@ def rounding_weights(A: Any, B: Any, C: Any, D: Any, P: Any, T: Any) -> tuple[np
 
     Examples
     --------
-    >>> w, K = rounding_weights([[-1.0]], [[1.0]], [[2.0]], [[0.0]], [[2.0]], [[1.0]])
+    >>> w, K = _rounding_weights([[-1.0]], [[1.0]], [[2.0]], [[0.0]], [[2.0]], [[1.0]])
     >>> w.tolist(), K.tolist()
     ([4.0], [[1.0]])
     """

@@ -114,8 +114,8 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
                 ) -> tuple[np.ndarray | None, dict[str, Any]]:
     """The ``P_w`` maximising the margin in ``metric`` (None, with the solvers' statuses, when they all fail).
 
-    ``metric`` is in working coordinates: ``n x n`` (``D = 0``), or ``(n + m)``
-    square for the full KYP block (an ``n x n`` one is then extended by ``I``).
+    ``metric`` is ``n x n``, in working coordinates (for the full KYP block it
+    is extended by ``I`` on the inputs).
     ``floor`` keeps a margin in the working metric as well: the constraint is
     ``-K >= t metric + floor I`` (``K`` the working KYP matrix), which the first
     certificate satisfies with ``t >= 0`` when ``floor`` is at most its own
@@ -133,11 +133,10 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
     G = symmetrize(np.asarray(metric, dtype=float))      # the target metric in working coordinates
     if not (np.all(np.isfinite(G)) and np.all(np.isfinite(W)) and np.all(np.isfinite(P_w0))):
         return None, {"status": "metric or first certificate not finite"}
-    g = float(np.linalg.norm(W * G[:n, :n], 2))          # ... normalised in the Jacobi-scaled ones
+    g = float(np.linalg.norm(W * G, 2))                  # ... normalised in the Jacobi-scaled ones
     if not np.isfinite(g) or g <= 0:
         return None, {"status": "metric not finite"}
-    G = G / g
-    Mw = G[:n, :n]                                       # S Mw S has norm 1
+    Mw = G / g                                           # S Mw S has norm 1
     cap = float(np.linalg.eigvalsh(symmetrize(W * P_w0))[-1])
     X = cp.Variable((n, n), symmetric=True)
     t = cp.Variable()
@@ -153,7 +152,7 @@ def _margin_sdp(work: StateSpaceData, metric: np.ndarray, P_w0: np.ndarray, zero
     else:
         E = Pv @ Bw - Cw.T
         K = cp.bmat([[L, E], [E.T, -(Dw + Dw.T)]])
-        Mf = G if G.shape[0] == n + m else np.block([[Mw, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
+        Mf = np.block([[Mw, np.zeros((n, m))], [np.zeros((m, n)), np.eye(m)]])
         rd = np.concatenate([r, 1.0 / np.sqrt(np.maximum(np.abs(np.diag(Dw + Dw.T)), 1e-300))])
         Rl = np.outer(rd, rd)
         cons = [cp.multiply(Rl, 0.5 * (K + K.T)) << -t * (Rl * Mf) - float(floor) * np.diag(rd * rd)]
@@ -310,7 +309,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     rec["attempted"] = True
     T = np.asarray(T, dtype=float)
     # the given metric: -(P A + A' P) >= t I in the given coordinates is -(P_w A_w + A_w' P_w) >= t T'T. (The
-    # metric of the check's own rounding, K' diag(w) K of rounding_weights, was tried instead: it raises
+    # metric of the check's own rounding, K' diag(w) K with w the row sums of rounding_units' N, was tried instead: it raises
     # rounding_units further but passed the plain check less often on the invariance corpus; the computed
     # eigenvalue's error is the rounding seen by its eigenvector, not the worst case over all directions.)
     metric = T.T @ T
@@ -333,7 +332,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
     # is what certificate_transfers compares with the similarity's perturbation
     if not keep_transfer:
         out = _one_refinement(given, working, T, Ti, np.eye(n), P_w0, zero_D, left(), solvers, 0.0, strict,
-                              null_dim, tols, "transfer", need_plain=bool(rec["plain_before"]))
+                              null_dim, tols, need_transfer=True, need_plain=bool(rec["plain_before"]))
         out[2]["goal"] = "certificate_transfers"
         tries.append(out[2])
         if out[2].get("accepted"):
@@ -355,12 +354,12 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         if left() <= 0:
             break
         out = _one_refinement(given, working, T, Ti, metric, P_w0, zero_D, left(), solvers, floor, strict,
-                              null_dim, tols, "transfer" if keep_transfer else "", need_plain=True)
+                              null_dim, tols, need_transfer=keep_transfer, need_plain=True)
         out[2]["goal"] = "plain check"
         tries.append(out[2])
         if out[2].get("accepted"):
             return _finish(rec, out, t_start)
-        if "certificate_transfers" not in out[2].get("rejected", ""):
+        if not out[2].get("lost_transfer"):
             break                                   # a floor only helps a lost transfer
     if gained is not None:
         return _finish(rec, gained, t_start)
@@ -375,7 +374,7 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
 
 def _finish(rec: dict[str, Any], out: tuple, t_start: float) -> tuple:
     """The record of an accepted refinement, and what :func:`refine_in_given` returns for it."""
-    rec.update({k: v for k, v in out[2].items() if k not in ("floor", "goal", "rejected")})
+    rec.update({k: v for k, v in out[2].items() if k not in ("floor", "goal", "rejected", "lost_transfer")})
     rec["accepted"] = True
     rec["seconds"] = time.perf_counter() - t_start
     return out[0], out[1], rec, out[3]
@@ -383,14 +382,15 @@ def _finish(rec: dict[str, Any], out: tuple, t_start: float) -> tuple:
 
 def _one_refinement(given: StateSpaceData, working: StateSpaceData, T: np.ndarray, Ti: np.ndarray,
                     metric: np.ndarray, P_w0: np.ndarray, zero_D: bool, seconds: float, solvers: tuple[str, ...],
-                    floor: float, strict: bool, null_dim: int, tols: Mapping[str, float], need: str,
-                    need_plain: bool = True
+                    floor: float, strict: bool, null_dim: int, tols: Mapping[str, float], *,
+                    need_transfer: bool, need_plain: bool
                     ) -> tuple[np.ndarray | None, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
     """One margin SDP with a working-margin ``floor``, its result checked: ``(P, P_w, record, check)``.
 
-    Accepted when the independent check passes, the plain check passes (if
-    ``need_plain``) and, if ``need == "transfer"``, ``certificate_transfers``
-    is True."""
+    Accepted when the independent check passes, ``certificate_transfers`` is
+    True (if ``need_transfer``; otherwise ``lost_transfer`` is set in the
+    record) and the plain check passes in most summation orders (if
+    ``need_plain``)."""
     rec: dict[str, Any] = {"floor": floor}
     Pw_new, info = _margin_sdp(working, metric, P_w0, zero_D, seconds, solvers, floor)
     rec["solver"] = info
@@ -407,9 +407,10 @@ def _one_refinement(given: StateSpaceData, working: StateSpaceData, T: np.ndarra
     if not ok:
         rec["rejected"] = "the refined P failed the independent check: " + "; ".join(chk.get("failures", []))[:300]
         return None, None, rec, None
-    if need == "transfer" and not chk.get("certificate_transfers", False):
+    if need_transfer and not chk.get("certificate_transfers", False):
         rec["rejected"] = ("the refined working certificate does not transfer to the given system "
                            "(certificate_transfers would be False)")
+        rec["lost_transfer"] = True
         return None, None, rec, None
     after = robust_plain_pass(given.A, given.B, given.C, given.D, P_new)
     rec["plain_lmax_after"] = after.given.lmax_kyp
