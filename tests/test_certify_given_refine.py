@@ -318,3 +318,71 @@ def test_certificate_transfers_by_the_norm_of_the_product(name):
                    + np.linalg.norm(exact(C, T, np.eye(C.shape[0]), w.C), 2)))
     assert move <= e["transfer_perturbation"]
     assert c.verify()
+
+
+def test_certificate_transfers_by_a_proof_on_the_given_floats():
+    """Stiff 16-state systems (poles over 8 decades, rotated; seeds where the first-order transfer bound fails
+    on this machine): ``cert.P`` is proved on the stored floats in ball arithmetic, so the certificate transfers
+    (``transfer_basis`` "rigorous"). A second method agrees: ``P A + A' P`` formed in 256-bit arithmetic is
+    negative definite and ``P B = C'`` holds to rounding. Whatever the BLAS kernel gives, a True is a proof."""
+    pytest.importorskip("flint")
+    from lmispr.certify.checks.rigorous import rigorous_kyp_check
+    from tests.invariance_corpus import stiff_system
+
+    gained = 0
+    for seed in (2, 3, 7):
+        sys_ = stiff_system(1, np.random.default_rng(seed))
+        A, B, C, D = sys_
+        c = certify_spr(sys_)
+        off = certify_spr(sys_, rigorous_transfer_max_states=0)
+        assert c.verdict.value == off.verdict.value == "certified" and c.verify()
+        assert off.evidence.get("rigorous_transfer", {"attempted": False})["attempted"] is False
+        e = c.evidence
+        if off.evidence["certificate_transfers"]:                 # the first-order bound decided it here
+            assert e["transfer_basis"] == "first_order" and "rigorous_transfer" not in e
+            continue
+        rt = e["rigorous_transfer"]
+        assert rt["attempted"] and rt["proved"] is rigorous_kyp_check(A, B, C, D, c.P).proved
+        assert e["certificate_transfers"] is (rt["proved"] is True)
+        if rt["proved"]:
+            gained += 1
+            assert e["transfer_basis"] == "rigorous"
+            assert exact_lyapunov_lmax(A, c.P) < 0
+            assert np.linalg.norm(c.P @ B - C.T) <= 1e-8 * (np.linalg.norm(c.P) * np.linalg.norm(B) + np.linalg.norm(C))
+            assert np.linalg.eigvalsh(c.P)[0] > 0
+    assert gained >= 1
+
+
+def test_rigorous_transfer_never_proves_a_wrong_certificate_and_is_skipped_when_asked(monkeypatch):
+    """The fallback is decided by the ball-arithmetic check of ``P`` itself: with a tampered ``P`` it is not a
+    proof. It is off above ``rigorous_transfer_max_states`` and without python-flint, and says why."""
+    pytest.importorskip("flint")
+    from lmispr.certify import api
+    from lmispr.certify.continuous.routes import Outcome
+    from lmispr.certify.numerics.verdict import Verdict
+    from lmispr.systems import as_statespace_data
+    from tests.invariance_corpus import stiff_system
+
+    sys_ = stiff_system(1, np.random.default_rng(2))
+    c = certify_spr(sys_)
+    data = as_statespace_data(sys_)
+    bad = np.array(c.P)
+    bad[0, 0] -= 2.0 * np.linalg.eigvalsh(bad)[0] + 1e-3 * abs(bad[0, 0])   # no longer P B = C', nor negative
+    for P in (bad, -c.P):
+        out = Outcome(Verdict.CERTIFIED, P=P, working=c.working, T=c.T, P_working=c.P_working,
+                      evidence={"certificate_transfers": False})
+        api._rigorous_transfer(data, out, True, {"rigorous_transfer_max_states": 150})
+        assert out.evidence["certificate_transfers"] is False and out.evidence["rigorous_transfer"]["proved"] is False
+    out = Outcome(Verdict.CERTIFIED, P=c.P, working=c.working, T=c.T, P_working=c.P_working,
+                  evidence={"certificate_transfers": False})
+    api._rigorous_transfer(data, out, True, {"rigorous_transfer_max_states": 10})
+    assert out.evidence["rigorous_transfer"] == {"attempted": False,
+                                                 "why": "n = 16 > rigorous_transfer_max_states = 10"}
+    from lmispr.certify.checks import rigorous
+
+    def no_flint():
+        raise ImportError("no flint")
+
+    monkeypatch.setattr(rigorous, "require_flint", no_flint)
+    api._rigorous_transfer(data, out, True, {"rigorous_transfer_max_states": 150})
+    assert "python-flint" in out.evidence["rigorous_transfer"]["why"] and out.evidence["certificate_transfers"] is False

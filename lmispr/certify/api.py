@@ -132,6 +132,14 @@ An eigenvalue decidedly in the open right half-plane is REFUTED.
     and, respectively, gains the transfer or passes the plain check without
     losing the transfer; see :mod:`lmispr.certify.continuous.given` and
     ``evidence["given_refinement"]``.
+``rigorous_transfer_max_states`` (150)
+    When the first-order bound does not show that a certificate built in a
+    working realization transfers to the given data
+    (``evidence["certificate_transfers"]``), the reported ``P`` is checked
+    on the given floats in ball arithmetic (python-flint, the extra
+    ``lmispr[rigorous]``) up to this many states (0 switches it off); a
+    proof sets ``certificate_transfers`` True with ``transfer_basis``
+    ``"rigorous"`` (``evidence["rigorous_transfer"]`` has the record).
 ``lmi_memory_fraction`` (0.25)
     The LMI's memory budget as a fraction of the physical memory (at most
     half of what an address-space limit ``RLIMIT_AS`` leaves). Before any
@@ -295,6 +303,50 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
         out.evidence.update({k: v for k, v in chk["info"].items() if k != "failures"})
 
 
+def _rigorous_transfer(data: StateSpaceData, out: Outcome, strict: bool, tols: Mapping[str, float]) -> None:
+    """``certificate_transfers`` by a proof when the first-order bound does not decide it.
+
+    A certificate built in a working realization *transfers* when it proves SPR (PR) of the given data, not
+    only of a system within the similarity's rounding of them. The first-order bound of
+    :func:`lmispr.certify.checks.kyp.check_certificate` decides that cheaply; when it does not, the reported
+    ``P`` is checked on the given floats in ball arithmetic (:func:`lmispr.certify.checks.rigorous.rigorous_kyp_check`,
+    up to ``rigorous_transfer_max_states`` states, when python-flint is installed). A proof sets
+    ``certificate_transfers`` True with ``transfer_basis`` ``"rigorous"``; the outcome is recorded in
+    ``evidence["rigorous_transfer"]`` either way. It never changes the verdict or ``P``.
+    """
+    ev = out.evidence
+    if out.working is None or "certificate_transfers" not in ev:
+        return
+    if ev["certificate_transfers"]:
+        ev["transfer_basis"] = "first_order"
+        return
+    n = data.nstates
+    limit = int(tols.get("rigorous_transfer_max_states", 0))
+    if n > limit:
+        ev["rigorous_transfer"] = {"attempted": False,
+                                   "why": f"n = {n} > rigorous_transfer_max_states = {limit}"}
+        return
+    try:
+        from .checks.rigorous import require_flint, rigorous_kyp_check
+
+        require_flint()
+    except ImportError:
+        ev["rigorous_transfer"] = {"attempted": False, "why": "python-flint is not installed (lmispr[rigorous])"}
+        return
+    t = time.perf_counter()
+    try:
+        chk = rigorous_kyp_check(data.A, data.B, data.C, data.D, out.P, strict=strict)
+    except (ArithmeticError, ValueError, MemoryError) as exc:
+        ev["rigorous_transfer"] = {"attempted": True, "proved": None, "reason": f"{type(exc).__name__}: {exc}"[:300],
+                                   "seconds": time.perf_counter() - t}
+        return
+    ev["rigorous_transfer"] = {"attempted": True, "proved": chk.proved, "reason": chk.reason,
+                               "seconds": time.perf_counter() - t}
+    if chk.proved is True:
+        ev["certificate_transfers"] = True
+        ev["transfer_basis"] = "rigorous"
+
+
 def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: Any,
              time_limit: float | None, lmi_max_states: int | None, tolerances: Mapping[str, Any],
              dt: Any = None, minimal: bool = False) -> Certificate:
@@ -351,6 +403,7 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
                             an if an.holds is not False else None)
     if out.verdict is Verdict.CERTIFIED and out.P is not None:
         _refine_given(data, out, strict, tols)
+        _rigorous_transfer(data, out, strict, tols)
     c = Certificate(verdict=out.verdict, strict=strict, method=method, system=data, P=out.P,
                     margins=dict(out.margins), evidence=dict(out.evidence), solver=dict(out.solver),
                     tolerances=dict(tols), seconds=time.perf_counter() - t0, working=out.working, T=out.T,

@@ -24,6 +24,7 @@ import numpy as np
 from ..systems import StateSpaceData, as_real_number
 from .checks.discrete_kyp import check_discrete_kyp_certificate, check_discrete_refutation
 from .checks.kyp import check_certificate, check_refutation
+from .checks.rigorous import RIGOROUS_TRANSFER_MAX_STATES
 from .continuous.given import GIVEN_REFINE_MAX_STATES, GIVEN_REFINE_SECONDS
 from .continuous.lmi import LMI_MEMORY_FRACTION
 from .numerics.analysis import DEFAULTS as _EXACT_DEFAULTS
@@ -44,6 +45,7 @@ DEFAULT_TOLERANCES: Mapping[str, float] = {
     "lmi_memory_fraction": LMI_MEMORY_FRACTION,
     "given_refine_max_states": GIVEN_REFINE_MAX_STATES,
     "given_refine_seconds": GIVEN_REFINE_SECONDS,
+    "rigorous_transfer_max_states": RIGOROUS_TRANSFER_MAX_STATES,
 }
 
 
@@ -134,8 +136,10 @@ class Certificate:
         bound (``*_error_bound``); ``null_dim`` is the dimension of the null
         space of ``D + D'`` used by the certificate; ``working_realization``
         (``"modal"`` or ``"given"``), ``similarity_condition``,
-        ``similarity_residuals``, ``P_checked_in_given`` and
-        ``certificate_transfers`` describe the working realization.
+        ``similarity_residuals``, ``P_checked_in_given``,
+        ``certificate_transfers`` (with ``transfer_basis``, ``"first_order"``
+        or ``"rigorous"``, and ``rigorous_transfer``) describe the working
+        realization.
     solver : dict
         ``name`` (``"riccati"``, ``"invariant"`` for the lossless-split PR
         certificate, ``"CLARABEL"``, ``"SCS"``, ... or None), ``status`` and

@@ -78,13 +78,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["RigorousCheck", "rigorous_kyp_check", "rigorous_verify", "require_flint", "CHOLESKY_MAX_SIZE", "RETRY_PREC"]
+__all__ = ["RigorousCheck", "rigorous_kyp_check", "rigorous_verify", "require_flint", "CHOLESKY_MAX_SIZE", "RETRY_PREC",
+           "RIGOROUS_TRANSFER_MAX_STATES"]
 
 #: When the Gershgorin test is undecided, the whole check is repeated at :data:`RETRY_PREC` bits with
 #: a ball Cholesky factorization of the scaled matrices up to this size (a Python loop, ``O(N^3)`` balls).
 CHOLESKY_MAX_SIZE = 120
 #: The precision of that retry (the products of doubles are then formed almost exactly).
 RETRY_PREC = 212
+#: ``certify_spr`` / ``certify_pr``: when the first-order bound does not show that a certificate built in a
+#: working realization transfers to the given data (``evidence["certificate_transfers"]``), the reported ``P``
+#: is checked by :func:`rigorous_kyp_check` on the given floats up to this many states (if python-flint is
+#: installed; tolerance ``rigorous_transfer_max_states``, 0 switches it off). Measured: 0.01 s at 16 states,
+#: 0.1 to 0.4 s at 100 (one BLAS thread).
+RIGOROUS_TRANSFER_MAX_STATES = 150
 
 
 def require_flint() -> Any:
