@@ -155,12 +155,21 @@ def scale_realization(sys: StateSpaceData, balance: bool = True) -> tuple[StateS
     return out, RealizationScaling(np.asarray(t, dtype=float), c, b, g)
 
 
-def hidden_mode_test(A: Any, B: Any, C: Any, eigenvalue: complex, rtol: float = 1e-8) -> dict[str, bool]:
+def hidden_mode_test(A: Any, B: Any, C: Any, eigenvalue: complex, rtol: float = 1e-8,
+                     separation: float = 1e-3) -> dict[str, bool]:
     """PBH test: is the mode ``eigenvalue`` of ``A`` controllable and observable?
 
     The mode is uncontrollable when the smallest singular value of
-    ``[lambda I - A, B]`` is below ``rtol * ||[A, B]||`` (and unobservable
-    likewise with ``[lambda I - A; C]``).
+    ``[lambda I - A, B]`` is below ``rtol * ||[A, B]||`` *and* below
+    ``separation`` times the second smallest singular value of
+    ``lambda I - A`` (and unobservable likewise with ``[lambda I - A; C]``).
+    The second condition keeps the test about *this* mode: in a model whose
+    spectrum spans many decades (a structure in physical coordinates) the
+    slow eigenvalues are all within ``rtol ||A||`` of each other, so
+    ``lambda I - A`` has several singular values at that level, and a
+    smallest singular value of ``[lambda I - A, B]`` of the same order as
+    the next one of ``lambda I - A`` says that ``B`` reaches the mode as much
+    as the data can tell, not that it misses it.
 
     Examples
     --------
@@ -172,13 +181,20 @@ def hidden_mode_test(A: Any, B: Any, C: Any, eigenvalue: complex, rtol: float = 
     B = np.asarray(B, dtype=float)
     C = np.asarray(C, dtype=float)
     n = A.shape[0]
+    if n == 0:
+        return {"controllable": True, "observable": True}
     lam = complex(eigenvalue)
     M = lam * np.eye(n) - A
     sc = max(float(np.linalg.norm(np.hstack([A, B]), 2)), 1e-300)
     so = max(float(np.linalg.norm(np.vstack([A, C]), 2)), 1e-300)
-    sig_c = np.linalg.svd(np.hstack([M, B]), compute_uv=False)[-1] if n else 1.0
-    sig_o = np.linalg.svd(np.vstack([M, C]), compute_uv=False)[-1] if n else 1.0
-    return {"controllable": bool(sig_c > rtol * sc), "observable": bool(sig_o > rtol * so)}
+    sig_c = np.linalg.svd(np.hstack([M, B]), compute_uv=False)[-1]
+    sig_o = np.linalg.svd(np.vstack([M, C]), compute_uv=False)[-1]
+    controllable, observable = bool(sig_c > rtol * sc), bool(sig_o > rtol * so)
+    if (not controllable or not observable) and n > 1:
+        next_sv = float(np.linalg.svd(M, compute_uv=False)[-2])     # the next direction of lambda I - A
+        controllable = controllable or bool(sig_c > separation * next_sv)
+        observable = observable or bool(sig_o > separation * next_sv)
+    return {"controllable": controllable, "observable": observable}
 
 
 def _krylov_basis(A: np.ndarray, B: np.ndarray, rtol: float) -> np.ndarray:
@@ -205,9 +221,12 @@ def minimal_realization(sys: Any, rtol: float = 1e-9, name: str = "sys") -> Stat
 
     The controllable subspace is found by block Arnoldi with
     re-orthogonalisation, and within it the observable subspace by the dual
-    recursion; rank decisions use singular values relative to ``rtol`` times
-    ``max(||A||, ||B||)`` (or ``||C||``). Only orthogonal transforms are used,
-    so the reduced realization is as well conditioned as the input.
+    recursion, on the balanced and normalised realization
+    (:func:`scale_realization`, exact power-of-two factors, undone at the
+    end); rank decisions use singular values relative to ``rtol`` times
+    ``max(||A||, ||B||)`` (or ``||C||``) there. Apart from those exact
+    factors only orthogonal transforms are used, so the reduced realization
+    is as well conditioned as the balanced input.
 
     Examples
     --------
@@ -217,13 +236,20 @@ def minimal_realization(sys: Any, rtol: float = 1e-9, name: str = "sys") -> Stat
     (1, -1.0)
     """
     d = as_statespace_data(sys, name)
-    A, B, C, D = d.A, d.B, d.C, d.D
-    if A.shape[0] == 0:
+    if d.A.shape[0] == 0:
         return d
+    # the rank decisions on the balanced, normalised realization (exact power-of-two factors): relative to
+    # ||A|| of the raw data, a stiff or badly scaled model (a structure in physical coordinates, in mm) loses
+    # its slow modes to the threshold
+    s, sc = scale_realization(d)
+    A, B, C = s.A, s.B, s.C
     Vc = _krylov_basis(A, B, rtol)
     Ac, Bc, Cc = Vc.T @ A @ Vc, Vc.T @ B, C @ Vc
     if Ac.shape[0] == 0:
-        return StateSpaceData(np.zeros((0, 0)), np.zeros((0, B.shape[1])), np.zeros((C.shape[0], 0)), D.copy())
+        return StateSpaceData(np.zeros((0, 0)), np.zeros((0, B.shape[1])), np.zeros((C.shape[0], 0)), d.D.copy())
     Vo = _krylov_basis(Ac.T, Cc.T, rtol)
-    return StateSpaceData(np.ascontiguousarray(Vo.T @ Ac @ Vo), np.ascontiguousarray(Vo.T @ Bc),
-                          np.ascontiguousarray(Cc @ Vo), D.copy())
+    # back to the units of the data: G(s) = g^-2 G_s(s / c), so A_m = c A_ms, B_m C_m = (c / g^2) B_ms C_ms
+    rc = float(np.sqrt(sc.c))
+    return StateSpaceData(np.ascontiguousarray(sc.c * (Vo.T @ Ac @ Vo)),
+                          np.ascontiguousarray((Vo.T @ Bc) * (rc / (sc.g * sc.b))),
+                          np.ascontiguousarray((Cc @ Vo) * (rc * sc.b / sc.g)), d.D.copy())
