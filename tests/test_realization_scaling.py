@@ -58,3 +58,33 @@ def test_a_beam_with_feedthrough_is_not_said_to_have_a_hidden_mode():
     c = certify_spr((A, B, C, np.array([[0.05]])))
     assert c.verdict.value in ("refuted", "inconclusive", "certified") and c.verify() is not False
     assert not c.evidence.get("hidden") and "minimal_nstates" not in c.evidence
+
+
+def test_the_auto_lmi_fallback_is_time_bounded(monkeypatch):
+    """``method="auto"`` gives the LMI fallback at most ``auto_lmi_seconds`` per solver (and never more than
+    ``time_limit``); ``method="lmi"`` keeps ``time_limit``."""
+    from lmispr.certify.continuous import routes
+
+    seen = []
+
+    def fake_solve(*args, **kwargs):
+        seen.append(kwargs["time_limit"])
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(routes, "solve_kyp_lmi", fake_solve)
+    from lmispr.certify import api
+
+    # the exact route gives no certificate: the LMI is the fallback (it runs its own necessary conditions)
+    monkeypatch.setattr(api, "exact_route", lambda data, strict, tols: (None, _NoAnalysis(), {}))
+    sys_ = ([[-1.0]], [[1.0]], [[1.0]], [[0.0]])
+    for kw, want in (({}, 20.0), ({"auto_lmi_seconds": 3.0}, 3.0), ({"time_limit": 2.0}, 2.0)):
+        with pytest.raises(RuntimeError, match="stop here"):
+            certify_spr(sys_, **kw)
+        assert seen[-1] == want
+    with pytest.raises(RuntimeError, match="stop here"):
+        certify_spr(sys_, method="lmi")
+    assert seen[-1] == 600.0
+
+
+class _NoAnalysis:
+    holds = False

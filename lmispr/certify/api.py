@@ -132,6 +132,9 @@ An eigenvalue decidedly in the open right half-plane is REFUTED.
     and, respectively, gains the transfer or passes the plain check without
     losing the transfer; see :mod:`lmispr.certify.continuous.given` and
     ``evidence["given_refinement"]``.
+``auto_lmi_seconds`` (20)
+    ``method="auto"``: the time limit per solver of the LMI fallback (at
+    most ``time_limit``).
 ``rigorous_transfer_max_states`` (150)
     When the first-order bound does not show that a certificate built in a
     working realization transfers to the given data
@@ -397,9 +400,12 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
         elif out is None and lmi_max_states is not None and data.nstates > lmi_max_states:
             ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
             out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": None, "status": "lmi skipped"})
-        elif out is None:        # auto: the LMI is the last resort
+        elif out is None:        # auto: the LMI is the last resort, within auto_lmi_seconds per solver
             base = {k: ev[k] for k in ("exact_test", "riccati", "riccati_check_failures") if k in ev}
-            out = lmi_route(data, strict, tols, solver, solver_options, time_limit, base,
+            cap = float(tols["auto_lmi_seconds"])
+            lim = cap if time_limit is None else min(float(time_limit), cap)
+            base["lmi_time_limit"] = lim
+            out = lmi_route(data, strict, tols, solver, solver_options, lim, base,
                             an if an.holds is not False else None)
     if out.verdict is Verdict.CERTIFIED and out.P is not None:
         _refine_given(data, out, strict, tols)
@@ -451,6 +457,13 @@ def certify_spr(sys: Any, method: str = "auto", *, dt: Any = None, solver: Any =
         Extra solver keywords (see :func:`lmispr.certify.continuous.lmi.solve_kyp_lmi`).
     time_limit : float or None
         Seconds per LMI solver (default 600); a time-out is INCONCLUSIVE.
+        With ``method="auto"`` the LMI is the fallback after the exact
+        route, and it gets at most the tolerance ``auto_lmi_seconds``
+        (default 20) per solver: a system for which no Riccati certificate
+        verified rarely yields a checkable LMI certificate at the sizes
+        where the SDP is slow (over 100 states), and a user's call must not
+        hang for ten minutes (``evidence["lmi_time_limit"]``). Use
+        ``method="lmi"`` for a longer solve.
     lmi_max_states : int or None
         ``"auto"`` only: the largest state dimension for which the LMI
         fallback is tried (default 200; None for no limit). Beyond it a

@@ -24,6 +24,7 @@ __all__ = [
     "pr_kyp_constraints",
     "LMIResult",
     "solve_kyp_lmi",
+    "AUTO_LMI_SECONDS",
     "sdp_solvers",
     "check_solver",
     "DEFAULT_SOLVERS",
@@ -202,6 +203,8 @@ _FO_BYTES_PER_N3 = 400.0
 #: ``N = 30``, 3.6 at 40, 23 at 50, 36 at 60, 120 at 70, 246 at 80 (``9.4e-10 N^6``). Only for the
 #: estimate in the evidence; ``time_limit`` is what stops the solver.
 _IP_SECONDS_PER_N6 = 1e-9
+#: ``certify_spr(method="auto")``: seconds per solver of the LMI fallback (tolerance ``auto_lmi_seconds``).
+AUTO_LMI_SECONDS = 20.0
 
 #: Multiplies every estimate before it is compared with the budget.
 MEMORY_SAFETY = 1.5
