@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lmispr.certify import certify_spr
+from lmispr.certify import certify_pr, certify_spr
 from lmispr.certify.numerics.realization import hidden_mode_test, minimal_realization, scale_realization
 from lmispr.systems import as_statespace_data
 from tests.structures import fe_beam
@@ -88,3 +88,79 @@ def test_the_auto_lmi_fallback_is_time_bounded(monkeypatch):
 
 class _NoAnalysis:
     holds = False
+
+
+def _noncollocated_beam(n_states, cond):
+    """Tip force to tip *displacement* of the physical-coordinate beam (phase -180 degrees above the first
+    resonance: plainly not PR), input in other units, optionally moved by a dense similarity."""
+    from tests.invariance_corpus import dense_similarity, transform
+
+    A, B, C, D, w = fe_beam(n_states, coords="physical", omega1=7.0, zeta=1e-4)
+    nd = n_states // 2
+    s = (A, B * 1e3, np.hstack([C[:, nd:], np.zeros((1, nd))]), D)
+    if cond > 1:
+        T, Ti = dense_similarity(n_states, cond, np.random.default_rng(5))
+        s = transform(s, T, Ti)
+    return s, w
+
+
+def test_refined_response_against_an_exact_evaluation():
+    """The residual-corrected ``G(jw)`` of a badly scaled model (``||A|| = 6e11``) is within its a-posteriori bound
+    of ``G`` solved in 256-bit ball arithmetic, and that bound is far below the a-priori one."""
+    flint = pytest.importorskip("flint")
+    from lmispr.certify.numerics.frequency import bounded_response, refined_response
+
+    (A, B, C, D), w = _noncollocated_beam(96, 13.0)
+    wk = float(np.sqrt(w[2] * w[3]))
+    ref = refined_response(A, B, C, D, 1j * wk)
+    if ref is None:
+        pytest.skip("numpy.longdouble has no extended precision here")
+    G, _, E = ref
+    _, _, E0 = bounded_response(A, B, C, D, 1j * wk)
+    old = flint.ctx.prec
+    flint.ctx.prec = 256
+    try:
+        n = A.shape[0]
+        M = flint.acb_mat([[flint.acb(-float(A[i, j]), wk if i == j else 0.0) for j in range(n)] for i in range(n)])
+        X = M.solve(flint.acb_mat([[flint.acb(float(b))] for b in B[:, 0]]))
+        Ge = sum((flint.acb(float(C[0, j])) * X[j, 0] for j in range(n)), flint.acb(float(D[0, 0])))
+        exact = complex(float(Ge.real.mid()), float(Ge.imag.mid()))
+    finally:
+        flint.ctx.prec = old
+    assert abs(G[0, 0] - exact) <= E[0, 0]
+    assert E[0, 0] < 1e-3 * E0[0, 0]
+
+
+@pytest.mark.parametrize("n_states, cond", [(96, 13.0), (200, 1.0)])
+def test_a_plain_violation_of_a_badly_scaled_beam_is_refuted(n_states, cond):
+    """With the a-priori bound alone these were inconclusive (the LMI then ran) or took 22 s; the witness is
+    decided in the given coordinates by the residual-corrected evaluation, and verified."""
+    s, _ = _noncollocated_beam(n_states, cond)
+    spr = certify_spr(s)                                      # C B = 0 already refutes SPR
+    assert spr.verdict.value == "refuted" and spr.verify()
+    c = certify_pr(s)
+    assert c.verdict.value == "refuted" and c.reason == "hermitian_part_negative" and c.verify()
+    A, B, C, D = s
+    w = c.evidence["omega"]
+    G = C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
+    assert G[0, 0].real < 0                                   # numpy agrees on the sign of the witness
+
+
+def test_scs_is_not_started_when_its_setup_cannot_finish_in_time():
+    """SCS's setup (cvxpy's compilation, its factorisation) ignores the time limit: at 131 dense states it took
+    27 s. A solve whose setup estimate exceeds the limit is refused at once (``too_slow``); a sparse (modal)
+    ``A`` of the same size is not refused."""
+    import time
+
+    from lmispr.certify.continuous.lmi import lmi_resource_estimate, solve_kyp_lmi
+
+    rng = np.random.default_rng(3)
+    n = 131
+    A = -np.eye(n) + 0.1 * rng.standard_normal((n, n)) / np.sqrt(n)
+    B = rng.standard_normal((n, 1))
+    t = time.perf_counter()
+    res = solve_kyp_lmi(A, B, B.T, None, solver="SCS", time_limit=5.0)
+    assert res.status == "too_slow" and time.perf_counter() - t < 1.0
+    a = res.attempts[0]
+    assert a["status"] == "too_slow" and a["time_estimate"] > a["time_limit"] == 5.0
+    assert lmi_resource_estimate(n, 0, "SCS", density=2.0 / n)["seconds"] < 5.0

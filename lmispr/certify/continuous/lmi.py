@@ -203,6 +203,12 @@ _FO_BYTES_PER_N3 = 400.0
 #: ``N = 30``, 3.6 at 40, 23 at 50, 36 at 60, 120 at 70, 246 at 80 (``9.4e-10 N^6``). Only for the
 #: estimate in the evidence; ``time_limit`` is what stops the solver.
 _IP_SECONDS_PER_N6 = 1e-9
+#: SCS's setup (cvxpy's compilation and SCS's factorisation of its linear system) before the first iteration,
+#: which no time limit interrupts, per ``N^6 d`` seconds, ``d`` the density of ``A``: measured with a dense ``A``
+#: (``benchmarks``-style, one BLAS thread, load 2 to 3): 0.7 s at ``N = 61``, 4.9 at 101, 26.6 at 131, 174 at 201
+#: (``4.9e-12 N^6`` at 101; conservative at 201). A solve whose setup estimate exceeds its time limit is not
+#: started (status ``"too_slow"``).
+_FO_SETUP_SECONDS_PER_N6 = 5e-12
 #: ``certify_spr(method="auto")``: seconds per solver of the LMI fallback (tolerance ``auto_lmi_seconds``).
 AUTO_LMI_SECONDS = 20.0
 
@@ -235,7 +241,7 @@ def dense_resource_estimate(n: int, m: int = 1) -> dict[str, float]:
             "seconds": _DENSE_SECONDS_PER_N3 * N ** 3}
 
 
-def lmi_resource_estimate(n: int, r: int = 0, solver: str = "CLARABEL") -> dict[str, float]:
+def lmi_resource_estimate(n: int, r: int = 0, solver: str = "CLARABEL", density: float = 1.0) -> dict[str, float]:
     """Estimated peak memory (bytes, with the safety factor ``MEMORY_SAFETY``) and time (seconds) of the KYP LMI.
 
     ``n`` states, ``r`` the rank of ``D + D'`` (the KYP block is
@@ -258,7 +264,7 @@ def lmi_resource_estimate(n: int, r: int = 0, solver: str = "CLARABEL") -> dict[
         sec = _IP_SECONDS_PER_N6 * N ** 6
     else:
         raw = max(_FO_BYTES_PER_N3 * N ** 3, _IP_BYTES_FLOOR)
-        sec = float("nan")
+        sec = _FO_SETUP_SECONDS_PER_N6 * N ** 6 * min(max(float(density), 0.0), 1.0)     # the setup alone
     return {"bytes": MEMORY_SAFETY * raw, "seconds": sec, "N": N}
 
 
@@ -433,16 +439,24 @@ def solve_kyp_lmi(A: Any, B: Any, C: Any, D: Any | None = None, *, strict: bool 
     if D is not None:
         r = B.shape[1] - feedthrough_split(D, null_dim).null_dim
     fits, refused = [], []
+    density = float(np.count_nonzero(A)) / max(n * n, 1)
     for name in chain:
-        est = lmi_resource_estimate(n, r, name)
+        est = lmi_resource_estimate(n, r, name, density)
         if memory_budget is not None and est["bytes"] > memory_budget:
             refused.append({"solver": name, "status": "too_large", "seconds": 0.0, "t": float("nan"),
                             "memory_estimate": est["bytes"], "memory_budget": float(memory_budget),
                             "time_estimate": est["seconds"]})
+        elif (str(name).upper() not in _INTERIOR_POINT and time_limit is not None
+              and est["seconds"] > float(time_limit)):
+            # a first-order solver's setup is not interrupted by its time limit: refuse what cannot start in time
+            refused.append({"solver": name, "status": "too_slow", "seconds": 0.0, "t": float("nan"),
+                            "memory_estimate": est["bytes"], "time_estimate": est["seconds"],
+                            "time_limit": float(time_limit)})
         else:
             fits.append(name)
     if not fits:
-        return LMIResult(None, float("nan"), float("nan"), "too_large", chain[0], time.perf_counter() - t0,
+        status = "too_slow" if all(a["status"] == "too_slow" for a in refused) else "too_large"
+        return LMIResult(None, float("nan"), float("nan"), status, chain[0], time.perf_counter() - t0,
                          tuple(refused))
     chain = tuple(fits)
     P = cp.Variable((n, n), symmetric=True)

@@ -276,8 +276,9 @@ def lmi_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float], sol
                         solver_options=solver_options, time_limit=time_limit, memory_budget=budget)
     info = {"name": res.solver, "status": res.status, "seconds": res.seconds, "t": res.t,
             "attempts": [dict(a) for a in res.attempts]}
-    if res.status == "too_large":
-        est = lmi_resource_estimate(data.nstates, data.ninputs - null_dim, res.solver)
+    if res.status in ("too_large", "too_slow"):
+        est = lmi_resource_estimate(data.nstates, data.ninputs - null_dim, res.solver,
+                                    float(np.count_nonzero(sd.A)) / max(data.nstates ** 2, 1))
         ev.update({"lmi_memory_estimate": est["bytes"], "lmi_memory_budget": budget,
                    "lmi_time_estimate": est["seconds"], "decide_with": _decide_with(an, strict)})
     mapped = map_solver_status(res.status)

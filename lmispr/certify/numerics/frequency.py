@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["FrequencyEvaluator", "bounded_response", "hermitian_margin"]
+__all__ = ["FrequencyEvaluator", "bounded_response", "hermitian_margin", "refined_response"]
 
 
 def _ztrsv(M: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -298,6 +298,70 @@ def bounded_response(A: Any, B: Any, C: Any, D: Any, s: complex, solutions: bool
     E = gamma(n + 1) * Mag + gamma(4 * n) * norm_bound(M) * np.outer(np.linalg.norm(Y, axis=0),
                                                                      np.linalg.norm(X, axis=0))
     return (G, Mag, E, X, Y) if solutions else (G, Mag, E)
+
+
+def refined_response(A: Any, B: Any, C: Any, D: Any, s: complex) -> tuple | None:
+    """``G(s)`` corrected by its residual formed in extended precision, with an a-posteriori error bound.
+
+    :func:`bounded_response` bounds the error of the LU solve a priori,
+    ``gamma_(4n) ||s I - A|| ||y_i|| ||x_j||``: for a badly scaled model
+    (``||A|| = 1e14`` for a beam in physical coordinates in mm) that is
+    orders of magnitude above the actual error, and a plain violation goes
+    undecided. Here the residual ``r = B - (s I - A) X`` of the computed
+    ``X`` is formed in ``numpy.longdouble`` (64-bit significand on x86), and
+    ``G`` is corrected by ``Y^H r`` (``Y^H = C (s I - A)^-1``, computed).
+    Then ``G - G_c = (Y_true - Y)^H r``, so the bound is the rounding of the
+    products, the error of ``r`` seen through ``|Y|``, and that second-order
+    term with ``||(s I - A)^-1||`` from LAPACK's condition estimate and the
+    residual of ``Y`` (also in extended precision): a first-order estimate
+    like the others of this module, usually far below the a-priori one.
+    Returns ``(G, Mag, E)`` as :func:`bounded_response`, or None where
+    ``longdouble`` has no more precision than ``float``.
+
+    Examples
+    --------
+    >>> G, Mag, E = refined_response([[-1.0]], [[1.0]], [[1.0]], [[0.0]], 1j)
+    >>> complex(G[0, 0]), bool(E[0, 0] < 1e-15)
+    ((0.5-0.5j), True)
+    """
+    from .decisions import gamma
+
+    A, B, C, D = (np.asarray(X, dtype=float) for X in (A, B, C, D))
+    n = A.shape[0]
+    ue = float(np.finfo(np.longdouble).eps) / 2.0
+    if n == 0 or not ue < 1e-3 * float(np.finfo(float).eps):
+        return None
+    M = s * np.eye(n) - A
+    lu = sla.lu_factor(M, check_finite=True)
+    X = sla.lu_solve(lu, B.astype(complex))
+    Y = sla.lu_solve(lu, C.T.astype(complex), trans=2)        # M^H Y = C^H
+    sl = np.clongdouble(s)
+    Al = A.astype(np.longdouble)
+    Xl = X.astype(np.clongdouble)
+    Yl = Y.astype(np.clongdouble)
+    R = B.astype(np.longdouble) - (sl * Xl - Al @ Xl)         # B - M X, in extended precision
+    RY = C.T.astype(np.longdouble) - (np.conj(sl) * Yl - Al.T @ Yl)   # C^H - M^H Y
+    ge = (n + 2) * ue / (1.0 - (n + 2) * ue)
+    aX, aY = np.abs(X), np.abs(Y)
+    errR = ge * (np.abs(A) @ aX + abs(s) * aX + np.abs(B))
+    errRY = ge * (np.abs(A).T @ aY + abs(s) * aY + np.abs(C).T)
+    r = R.astype(complex)
+    ry = RY.astype(complex)
+    G = C @ X + D + Y.conj().T @ r
+    Mag = np.abs(C) @ aX + np.abs(D)
+    u = 0.5 * float(np.finfo(float).eps)
+    anorm = float(np.abs(M).sum(axis=0).max())
+    rcond, info = sla.lapack.zgecon(lu[0], anorm, norm="1")
+    if info != 0 or not rcond > 0:
+        return None
+    inv_norm = np.sqrt(n) / (float(rcond) * anorm)            # ||M^-1||_2 <= sqrt(n) ||M^-1||_1 (estimated)
+    second = inv_norm * (float(np.linalg.norm(ry)) + float(np.linalg.norm(errRY))) * (
+        float(np.linalg.norm(r)) + float(np.linalg.norm(errR)))
+    E = (gamma(n + 1) * Mag + aY.T @ (errR + (u + gamma(n)) * np.abs(r)) + second
+         + gamma(2) * np.abs(G))
+    if not np.all(np.isfinite(E)):
+        return None
+    return G, Mag, E
 
 
 def hermitian_margin(G: np.ndarray, Mag: np.ndarray, E: np.ndarray, floor: float = 1e-6,

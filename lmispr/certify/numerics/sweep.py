@@ -27,7 +27,7 @@ from ...systems import as_real_number, as_real_vector, as_statespace_data
 from .analysis import _RHO_FLOOR, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
 from .decisions import Decision, decide, gamma, gamma_estimate
-from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin
+from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin, refined_response
 from .realization import scale_realization
 from .working import working_realization
 
@@ -250,6 +250,14 @@ def given_frequency_decision(an: _Analysis, w_s: float) -> dict[str, float]:
     G, Mag, E = bounded_response(g.A, g.B, g.C, g.D, 1j * w)
     out = hermitian_margin(G, Mag, E, _RHO_FLOOR, E * (gamma_estimate(4 * n) / gamma(4 * n)) if n else E)
     out["metric"] = "G_given"
+    if n and not abs(out["lam"]) > out["bound"]:
+        # the a-priori bound of the solve swamps the margin: correct G by its residual in extended precision
+        # and bound the error a posteriori (badly scaled models, ||A|| = 1e14)
+        ref = refined_response(g.A, g.B, g.C, g.D, 1j * w)
+        if ref is not None:
+            r = hermitian_margin(ref[0], ref[1], ref[2], _RHO_FLOOR, ref[2])
+            if r["bound"] < out["bound"]:
+                out = dict(r, metric="G_given", refined=True)
     return out
 
 

@@ -35,6 +35,7 @@ SOLVER_STATUS_MAP: Mapping[str, Verdict | None] = {
     "user_limit": Verdict.INCONCLUSIVE,
     "solver_error": Verdict.INCONCLUSIVE,
     "timeout": Verdict.INCONCLUSIVE,
+    "too_slow": Verdict.INCONCLUSIVE,         # refused before it started: the setup estimate exceeds the time limit
     "too_large": Verdict.INCONCLUSIVE,        # refused before it started: the memory estimate exceeds the budget
     "unknown": Verdict.INCONCLUSIVE,
 }
