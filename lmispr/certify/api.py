@@ -394,13 +394,25 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
     elif method == "lmi":
         out = lmi_route(data, strict, tols, solver, solver_options, time_limit, {})
     else:                        # "auto" and "hamiltonian": the exact test decides
-        out, an, ev = exact_route(data, strict, tols)
+        energy = None
+        if method == "auto" and not strict:
+            # a mechanical model in physical coordinates: its stored energy, checked (lmispr.certify.continuous.energy);
+            # a few n^3 products, tried first: the exact route's reductions cost seconds when it fails there
+            from .continuous.energy import physical_energy_certificate
+
+            energy = physical_energy_certificate(data, tols)
+        if energy is not None:
+            out, an, ev = energy, None, {}
+        else:
+            out, an, ev = exact_route(data, strict, tols)
         if out is None and method == "hamiltonian":
             out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": "riccati", "status": "failed"})
-        elif out is None and lmi_max_states is not None and data.nstates > lmi_max_states:
+        if out is not None:
+            pass
+        elif lmi_max_states is not None and data.nstates > lmi_max_states:
             ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
             out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": None, "status": "lmi skipped"})
-        elif out is None:        # auto: the LMI is the last resort, within auto_lmi_seconds per solver
+        else:                    # auto: the LMI is the last resort, within auto_lmi_seconds per solver
             base = {k: ev[k] for k in ("exact_test", "riccati", "riccati_check_failures") if k in ev}
             cap = float(tols["auto_lmi_seconds"])
             lim = cap if time_limit is None else min(float(time_limit), cap)
