@@ -74,5 +74,11 @@ def test_the_forms_are_recognised_exactly_and_a_wrong_model_is_not_certified():
                                                                 "feedthrough_tol": 1e-12}) is None
     c = certify_pr(nc)
     assert c.verdict.value != "certified"
-    # a feedthrough with D + D' != 0 is left to the other routes
-    assert physical_energy_certificate(as_statespace_data((A, B, C, np.array([[0.1]]))), {}) is None
+    # D + D' > 0 keeps the KYP matrix block diagonal: still certified; D + D' < 0 is left to the other routes
+    from lmispr.certify import DEFAULT_TOLERANCES
+
+    pos = physical_energy_certificate(as_statespace_data((A, B, C, np.array([[0.1]]))), DEFAULT_TOLERANCES)
+    assert pos is not None and pos.evidence["null_dim"] == 0
+    assert physical_energy_certificate(as_statespace_data((A, B, C, np.array([[-0.1]]))), {}) is None
+    neg = certify_pr((A, B, C, np.array([[-0.1]])))
+    assert neg.verdict.value == "refuted" and neg.verify()

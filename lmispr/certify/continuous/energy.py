@@ -7,7 +7,8 @@ handed over as ``x = [q; q']``,
 ``B_2 = M^-1 F``, ``C_2 = F'``),
 
 and then its stored energy ``x' P x / 2`` with ``P = blkdiag(K, M)`` is a PR certificate: ``P B = C'`` and
-``P A + A' P = blkdiag(0, -2 C_d) <= 0``. The Riccati and invariant-subspace routes do not see it when the
+``P A + A' P = blkdiag(0, -2 C_d) <= 0`` (with ``D + D' >= 0`` the KYP matrix is block diagonal). The
+Riccati and invariant-subspace routes do not see it when the
 damping is not proportional (a discrete dashpot, a damped joint): the modal terms are then not PR one by
 one, and the zero of ``G`` at ``s = 0`` (velocity output) leaves a reduced problem whose margin is the
 damping itself, ``1e-7`` of the stiffness. This route recovers ``M`` from the data alone, up to one factor
@@ -33,7 +34,7 @@ import numpy as np
 
 from ...systems import StateSpaceData, symmetrize
 from ..checks.kyp import check_certificate
-from ..numerics.reduction import polish_equality
+from ..numerics.reduction import feedthrough_split, polish_equality
 from ..numerics.verdict import Verdict
 from .routes import Outcome
 
@@ -105,7 +106,7 @@ def momentum_form(data: StateSpaceData, rtol: float = 1e-12) -> tuple[np.ndarray
 def physical_energy_certificate(data: StateSpaceData, tols: Mapping[str, float]) -> Outcome | None:
     """A checked PR certificate ``blkdiag(K, M)`` for a model in physical coordinates, or None.
 
-    None when the data are not in the physical form (:func:`physical_form`), ``D + D'`` is not zero, the
+    None when the data are not in the physical or momentum form, ``D + D'`` is not positive semidefinite, the
     eigenvalues of ``X`` are not real and negative, a mode is not reached by the inputs, a recovered mass
     factor is not positive, or the independent check rejects ``P`` (then ``evidence`` of the caller is
     unchanged).
@@ -122,8 +123,10 @@ def physical_energy_certificate(data: StateSpaceData, tols: Mapping[str, float])
     >>> out.verdict.value, bool(np.allclose(out.P, np.block([[K, np.zeros((2, 2))], [np.zeros((2, 2)), M]])))
     ('certified', True)
     """
-    if np.any(data.D + data.D.T != 0):
-        return None
+    R = data.D + data.D.T
+    if R.size and np.linalg.eigvalsh(R)[0] < 0:
+        return None                              # D + D' not PSD: not PR (the other routes refute it)
+    null_dim = feedthrough_split(data.D, tol=float(tols.get("feedthrough_tol", 1e-12))).null_dim
     form = physical_form(data)
     if form is None:
         mom = momentum_form(data)
@@ -131,7 +134,7 @@ def physical_energy_certificate(data: StateSpaceData, tols: Mapping[str, float])
             return None
         h = mom[0].shape[0]
         P = np.block([[mom[0], np.zeros((h, h))], [np.zeros((h, h)), mom[1]]])
-        return _checked(data, P, "energy blkdiag(K, M^-1) of the momentum coordinates", tols)
+        return _checked(data, P, "energy blkdiag(K, M^-1) of the momentum coordinates", tols, null_dim)
     X, Y, B2, C2 = form
     h = X.shape[0]
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y))):
@@ -158,17 +161,19 @@ def physical_energy_certificate(data: StateSpaceData, tols: Mapping[str, float])
     M = symmetrize(Vi.T @ (d[:, None] * Vi))
     K = symmetrize(-(M @ X))
     P = np.block([[K, np.zeros((h, h))], [np.zeros((h, h)), M]])
-    return _checked(data, P, "energy blkdiag(K, M) of the physical coordinates", tols)
+    return _checked(data, P, "energy blkdiag(K, M) of the physical coordinates", tols, null_dim)
 
 
-def _checked(data: StateSpaceData, P: np.ndarray, what: str, tols: Mapping[str, float]) -> Outcome | None:
-    """``P`` polished (``P B = C'`` to rounding) and checked as a PR certificate; None when the check fails."""
-    m = data.ninputs
-    P = polish_equality(P, data, m)              # the least squares (or a computed M^-1) leaves ~1e-11
-    ok, margins, info = check_certificate(data, P, False, m, tols)
+def _checked(data: StateSpaceData, P: np.ndarray, what: str, tols: Mapping[str, float],
+             null_dim: int) -> Outcome | None:
+    """``P`` polished (``P B = C'`` on the null space of ``D + D'``, to rounding) and checked as a PR
+    certificate (with ``D + D' >= 0`` the KYP matrix is ``blkdiag(P A + A' P, -(D + D'))``); None when the
+    check fails."""
+    P = polish_equality(P, data, null_dim)       # the least squares (or a computed M^-1) leaves ~1e-11
+    ok, margins, info = check_certificate(data, P, False, null_dim, tols)
     if not ok:
         return None
     ev: dict[str, Any] = {k: v for k, v in info.items() if k != "failures"}
-    ev.update({"reason": "pr", "null_dim": m, "certificate": what})
+    ev.update({"reason": "pr", "null_dim": null_dim, "certificate": what})
     return Outcome(Verdict.CERTIFIED, P=P, margins=margins, evidence=ev,
                    solver={"name": "energy", "status": "verified"})
