@@ -28,7 +28,10 @@ def _beam_case(n, coords):
     assert w[-1] / w[0] > 10 ** 3.5                # more than three decades of resonances
     pr = certify_pr(sys)
     assert pr.verdict.value == "certified", (pr.reason, pr.evidence)
-    assert pr.solver["name"] == "invariant" and "modal terms" in pr.evidence["riccati"]
+    if coords == "modal":
+        assert pr.solver["name"] == "invariant" and "modal terms" in pr.evidence["riccati"]
+    else:                                          # x = [q; q']: the stored energy blkdiag(K, M), tried first
+        assert pr.solver["name"] == "energy"
     assert pr.verify() and plain_kyp_check(sys, pr.P, False, False)
     spr = certify_spr(sys)
     # the zero at DC; in physical coordinates (||A|| ~ 1e9) the slow mode's damping 1e-7 can lie below its

@@ -313,10 +313,17 @@ def refined_response(A: Any, B: Any, C: Any, D: Any, s: complex) -> tuple | None
     Then ``G - G_c = (Y_true - Y)^H r``, so the bound is the rounding of the
     products, the error of ``r`` seen through ``|Y|``, and that second-order
     term with ``||(s I - A)^-1||`` from LAPACK's condition estimate and the
-    residual of ``Y`` (also in extended precision): a first-order estimate
-    like the others of this module, usually far below the a-priori one.
+    residual of ``Y`` (also in extended precision), plus the componentwise
+    effect of rounding the data themselves (``u`` times ``|Y|' |s I - A| |X|``
+    and the like): a violation must stand out of the rounding of the data,
+    not only of the computation. A first-order estimate like the others of
+    this module, usually far below the a-priori one.
     Returns ``(G, Mag, E)`` as :func:`bounded_response`, or None where
-    ``longdouble`` has no more precision than ``float``.
+    ``longdouble`` has no more precision than ``float``, and at ``s = 0``:
+    a velocity output or a transfer function with a zero at 0 makes ``G(0)``
+    vanish by construction, and its sign is then what the rounding of the
+    realization made of it (a realization with ``1e-16`` entries has
+    ``G(0) = -7e-16`` exactly); that stays with the a-priori bound.
 
     Examples
     --------
@@ -357,8 +364,17 @@ def refined_response(A: Any, B: Any, C: Any, D: Any, s: complex) -> tuple | None
     inv_norm = np.sqrt(n) / (float(rcond) * anorm)            # ||M^-1||_2 <= sqrt(n) ||M^-1||_1 (estimated)
     second = inv_norm * (float(np.linalg.norm(ry)) + float(np.linalg.norm(errRY))) * (
         float(np.linalg.norm(r)) + float(np.linalg.norm(errR)))
+    # the data themselves are rounded: a relative perturbation u of every entry of A, B, C, D moves G by up to
+    # u (|Y|' (|A| + |s|) |X| + |Y|' |B| + |C| |X| + |D|) (first order, componentwise). Without this term a
+    # violation at the rounding level of the data (a zero of G at s = 0 realized with 1e-16 entries) would be
+    # "decided" for the stored floats alone
+    data = u * (aY.T @ (np.abs(A) @ aX + abs(s) * aX + np.abs(B)) + Mag)
+    # at s = 0, where a velocity output or a tf with a zero at 0 makes G vanish by construction, its sign is what
+    # the rounding of the realization made of it (1e-16 entries): not decided here (the a-priori bound stays)
+    if s == 0:
+        return None
     E = (gamma(n + 1) * Mag + aY.T @ (errR + (u + gamma(n)) * np.abs(r)) + second
-         + gamma(2) * np.abs(G))
+         + gamma(2) * np.abs(G) + data)
     if not np.all(np.isfinite(E)):
         return None
     return G, Mag, E
