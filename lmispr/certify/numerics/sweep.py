@@ -256,7 +256,9 @@ def given_frequency_decision(an: _Analysis, w_s: float) -> dict[str, float]:
         ref = refined_response(g.A, g.B, g.C, g.D, 1j * w)
         if ref is not None:
             r = hermitian_margin(ref[0], ref[1], ref[2], _RHO_FLOOR, ref[2])
-            if r["bound"] < out["bound"]:
+            # only a clear violation is taken from it: G + G^H negative beyond the bound. A margin that is
+            # positive but below the tolerance stays undecided (the certificate decides), as before
+            if r["bound"] < out["bound"] and r["lam"] + r["bound"] < 0:
                 out = dict(r, metric="G_given", refined=True)
     return out
 
