@@ -189,6 +189,7 @@ import numpy as np
 
 from ..systems import StateSpaceData, as_real_number, as_statespace_data
 from .certificate import DEFAULT_TOLERANCES, Certificate, _merge_tolerances
+from .continuous.energy import physical_energy_certificate
 from .continuous.given import refine_in_given
 from .continuous.lmi import LMI_MEMORY_FRACTION, check_solver, dense_resource_estimate, memory_budget
 from .continuous.routes import Outcome, exact_route, lmi_route, sweep_route
@@ -398,8 +399,6 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
         if method == "auto" and not strict:
             # a mechanical model in physical coordinates: its stored energy, checked (lmispr.certify.continuous.energy);
             # a few n^3 products, tried first: the exact route's reductions cost seconds when it fails there
-            from .continuous.energy import physical_energy_certificate
-
             energy = physical_energy_certificate(data, tols)
         if energy is not None:
             out, an, ev = energy, None, {}
@@ -407,12 +406,10 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
             out, an, ev = exact_route(data, strict, tols)
         if out is None and method == "hamiltonian":
             out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": "riccati", "status": "failed"})
-        if out is not None:
-            pass
-        elif lmi_max_states is not None and data.nstates > lmi_max_states:
+        if out is None and lmi_max_states is not None and data.nstates > lmi_max_states:
             ev["lmi"] = f"skipped: n = {data.nstates} > lmi_max_states = {lmi_max_states}"
             out = Outcome(Verdict.INCONCLUSIVE, evidence=ev, solver={"name": None, "status": "lmi skipped"})
-        else:                    # auto: the LMI is the last resort, within auto_lmi_seconds per solver
+        elif out is None:        # auto: the LMI is the last resort, within auto_lmi_seconds per solver
             base = {k: ev[k] for k in ("exact_test", "riccati", "riccati_check_failures") if k in ev}
             cap = float(tols["auto_lmi_seconds"])
             lim = cap if time_limit is None else min(float(time_limit), cap)

@@ -57,13 +57,10 @@ def physical_form(data: StateSpaceData) -> tuple[np.ndarray, np.ndarray, np.ndar
     >>> [x.tolist() for x in physical_form(d)]
     [[[-4.0]], [[-0.1]], [[2.0]], [[1.0]]]
     """
+    h = _zero_blocks(data)
+    if h is None or not np.array_equal(data.A[:h, h:], np.eye(h)):
+        return None
     A, B, C = data.A, data.B, data.C
-    n = A.shape[0]
-    if n == 0 or n % 2:
-        return None
-    h = n // 2
-    if (_zero_blocks(data) is None or not np.array_equal(A[:h, h:], np.eye(h))):
-        return None
     return A[h:, :h], A[h:, h:], B[h:], C[:, h:]
 
 

@@ -264,6 +264,13 @@ class FrequencyEvaluator:
         return rho, lam, mu, nmag
 
 
+def _solves(A: np.ndarray, B: np.ndarray, C: np.ndarray, s: complex) -> tuple:
+    """``M = s I - A``, its LU factors, ``X = M^-1 B`` and ``Y`` with ``M^H Y = C^H`` (partial pivoting)."""
+    M = s * np.eye(A.shape[0]) - A
+    lu = sla.lu_factor(M, check_finite=True)
+    return M, lu, sla.lu_solve(lu, B.astype(complex)), sla.lu_solve(lu, C.T.astype(complex), trans=2)
+
+
 def bounded_response(A: Any, B: Any, C: Any, D: Any, s: complex, solutions: bool = False) -> tuple:
     """``G(s)`` by dense solves, the magnitude of its terms, and an elementwise bound on its error.
 
@@ -289,10 +296,7 @@ def bounded_response(A: Any, B: Any, C: Any, D: Any, s: complex, solutions: bool
     if n == 0:
         out = (D.astype(complex), np.abs(D), gamma(1) * np.abs(D))
         return out + (np.zeros((0, B.shape[1])), np.zeros((0, C.shape[0]))) if solutions else out
-    M = s * np.eye(n) - A
-    lu = sla.lu_factor(M, check_finite=True)
-    X = sla.lu_solve(lu, B.astype(complex))
-    Y = sla.lu_solve(lu, C.T.astype(complex), trans=2)        # M^H Y = C^H
+    M, lu, X, Y = _solves(A, B, C, s)
     G = C @ X + D
     Mag = np.abs(C) @ np.abs(X) + np.abs(D)
     E = gamma(n + 1) * Mag + gamma(4 * n) * norm_bound(M) * np.outer(np.linalg.norm(Y, axis=0),
@@ -336,12 +340,11 @@ def refined_response(A: Any, B: Any, C: Any, D: Any, s: complex) -> tuple | None
     A, B, C, D = (np.asarray(X, dtype=float) for X in (A, B, C, D))
     n = A.shape[0]
     ue = float(np.finfo(np.longdouble).eps) / 2.0
-    if n == 0 or not ue < 1e-3 * float(np.finfo(float).eps):
+    # at s = 0, where a velocity output or a tf with a zero at 0 makes G vanish by construction, its sign is what
+    # the rounding of the realization made of it (1e-16 entries): not decided here (the a-priori bound stays)
+    if n == 0 or s == 0 or not ue < 1e-3 * float(np.finfo(float).eps):
         return None
-    M = s * np.eye(n) - A
-    lu = sla.lu_factor(M, check_finite=True)
-    X = sla.lu_solve(lu, B.astype(complex))
-    Y = sla.lu_solve(lu, C.T.astype(complex), trans=2)        # M^H Y = C^H
+    M, lu, X, Y = _solves(A, B, C, s)
     sl = np.clongdouble(s)
     Al = A.astype(np.longdouble)
     Xl = X.astype(np.clongdouble)
@@ -369,10 +372,6 @@ def refined_response(A: Any, B: Any, C: Any, D: Any, s: complex) -> tuple | None
     # violation at the rounding level of the data (a zero of G at s = 0 realized with 1e-16 entries) would be
     # "decided" for the stored floats alone
     data = u * (aY.T @ (np.abs(A) @ aX + abs(s) * aX + np.abs(B)) + Mag)
-    # at s = 0, where a velocity output or a tf with a zero at 0 makes G vanish by construction, its sign is what
-    # the rounding of the realization made of it (1e-16 entries): not decided here (the a-priori bound stays)
-    if s == 0:
-        return None
     E = (gamma(n + 1) * Mag + aY.T @ (errR + (u + gamma(n)) * np.abs(r)) + second
          + gamma(2) * np.abs(G) + data)
     if not np.all(np.isfinite(E)):
