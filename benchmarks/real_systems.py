@@ -8,7 +8,9 @@ the mode and ``minimal=True`` certifies), and the median of three wall-clock
 times per call. Run from the repository root:
 ``python benchmarks/real_systems.py [--repeat 3] [--markdown]``; ``--beams`` times the FE beams
 (``tests/structures.py``, 80 to 400 states, damping ``1e-7``) and the interconnections of passive
-systems with repeated poles instead.
+systems with repeated poles instead; ``--feedthrough`` runs ``certify_spr`` on the same beams plus a
+feedthrough ``d`` (1e-6, 1e-2, 1; damping 1e-7 and 1e-4), which makes them SPR: Hurwitz, and
+``Re G(j w) >= d > 0``.
 """
 
 from __future__ import annotations
@@ -80,12 +82,35 @@ def beams(repeat: int) -> None:
     print(f"\nload average {os.getloadavg()[0]:.2f}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
 
 
+def beams_feedthrough(repeat: int) -> None:
+    """``certify_spr`` of ``d + G_beam``: SPR for every ``d > 0`` (the verdict, the route, the time)."""
+    from tests.structures import fe_beam
+
+    print("| beam | n | damping | d | certify_spr | route | s |")
+    print("|---|---|---|---|---|---|---|")
+    for n in (80, 160, 400):
+        for coords in ("modal", "physical"):
+            for zeta in (1e-7, 1e-4):
+                for d in (1e-6, 1e-2, 1.0):
+                    A, B, C, _, _ = fe_beam(n, coords=coords, zeta=zeta)
+                    c, t = timed(certify_spr, (A, B, C, np.array([[d]])), repeat)
+                    ok = c.verify() if c.verdict.value == "certified" else True
+                    route = c.solver.get("name") or c.solver.get("status")
+                    print(f"| {coords} | {n} | {zeta:g} | {d:g} | {c.verdict.value} ({c.reason})"
+                          f"{'' if ok else ' NOT VERIFIED'} | {route} | {t:.2f} |", flush=True)
+    print(f"\nload average {os.getloadavg()[0]:.2f}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--beams", action="store_true", help="the FE beams and interconnections instead")
+    ap.add_argument("--feedthrough", action="store_true", help="certify_spr of the FE beams plus a feedthrough")
     args = ap.parse_args()
+    if args.feedthrough:
+        beams_feedthrough(args.repeat)
+        return
     if args.beams:
         beams(args.repeat)
         return

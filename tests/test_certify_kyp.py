@@ -53,6 +53,27 @@ def test_symmetric_correction_enforces_equality():
     np.testing.assert_allclose(Pw @ B @ W2, C.T @ W2, rtol=1e-12, atol=1e-12 * np.abs(C).max())
 
 
+def test_symmetric_correction_with_more_channels_than_states():
+    """B of 2 states and 3 inputs (D = 0): the equality is overdetermined; an SVD, not a square QR, solves it.
+
+    A pH system G = G_p' Q (s I - J Q)^-1 G_p with n = 2 < m = 3 is PR with P = Q: certify_pr used to raise
+    LinAlgError in the polish of P B = C' (a 2 x 3 triangular factor is not square)."""
+    rng = np.random.default_rng(23)
+    Y = rng.standard_normal((2, 2))
+    Q = Y @ Y.T + 0.5 * np.eye(2)
+    J = np.array([[0.0, 1.3], [-1.3, 0.0]])
+    R = np.array([[0.4, 0.0], [0.0, 0.0]])
+    Gp = rng.standard_normal((2, 3))
+    A, B, C, D = (J - R) @ Q, Gp, Gp.T @ Q, np.zeros((3, 3))
+    Pc = symmetric_correction(Q + 1e-7 * np.array([[1.0, 0.5], [0.5, -2.0]]), B, C)
+    np.testing.assert_allclose(Pc @ B, C.T, rtol=1e-12, atol=1e-12 * np.abs(C).max())   # consistent: P = Q
+    np.testing.assert_allclose(Pc, Q, rtol=1e-11, atol=1e-11 * np.abs(Q).max())
+    from lmispr.certify import certify_pr
+    c = certify_pr((A, B, C, D))
+    assert c.verdict.value == "certified" and c.verify(), (c.reason, c.evidence)
+    assert numpy_kyp_check(A, B, C, D, c.P, strict=False)
+
+
 @pytest.mark.parametrize("feed", ["zero", "pd", "mixed"])
 def test_check_accepts_the_constructing_certificate(feed):
     rng = np.random.default_rng(11)
@@ -181,3 +202,27 @@ def test_exact_rational_definiteness():
     assert _exact_positive_definite(hilbert)          # PD, although cond ~ 1e16
     assert not _exact_positive_definite([[-x for x in row] for row in hilbert])
     assert not _exact_positive_definite([[Fraction(1)] * 3 for _ in range(3)])
+
+
+def test_check_certificate_decides_in_the_given_coordinates_when_the_working_realization_is_off():
+    """A working realization that is not similar to rounding level cannot carry a certificate, but a P that
+    passes the check on the given data alone (with the given data's own tolerances) is a certificate."""
+    from lmispr.certify.api import DEFAULT_TOLERANCES
+    from lmispr.certify.checks.kyp import check_certificate
+    from lmispr.systems import StateSpaceData
+
+    rng = np.random.default_rng(5)
+    (A, B, C, D), P = spr_by_construction(rng, 6, 2, "pd", return_P=True)
+    sys = StateSpaceData(A, B, C, D)
+    T = rng.standard_normal((6, 6)) + 3 * np.eye(6)
+    Ti = np.linalg.inv(T)
+    work = StateSpaceData(Ti @ A @ T + 1e-6 * np.abs(A).max() * np.eye(6), Ti @ B, C @ T, D)   # off by 1e-6
+    Pw = T.T @ P @ T
+    ok, margins, info = check_certificate(sys, P, True, 0, DEFAULT_TOLERANCES, working=work, T=T, P_working=Pw)
+    assert ok and info["decided_in"] == "given" and info["P_checked_in_given"]
+    assert any("not similar" in f for f in info["working_check_failures"])
+    assert numpy_kyp_check(A, B, C, D, P, strict=True)
+    # a P that fails on the given data is rejected, whatever the working realization
+    Pbad = P - 1.01 * np.linalg.eigvalsh(P)[0] * np.eye(6)          # not positive definite
+    ok, _, info = check_certificate(sys, Pbad, True, 0, DEFAULT_TOLERANCES, working=work, T=T, P_working=Pw)
+    assert not ok and info["failures"]

@@ -58,6 +58,30 @@ def test_fe_beam_large(n, coords):
     _beam_case(n, coords)
 
 
+@pytest.mark.parametrize("coords", ["modal", "physical"])
+@pytest.mark.parametrize("zeta, d", [(1e-7, 1.0), (1e-7, 0.01), (1e-4, 1e-6)])
+def test_fe_beam_with_feedthrough_is_spr_certified(coords, zeta, d):
+    """G = d + (the collocated beam): SPR (Hurwitz, Re G(j w) >= d > 0), certified by the weighted Riccati step.
+
+    With the uniform Lyapunov weight the certificate's margin was below the check's rounding floor in the stiff
+    directions, and the LMI fallback ended inaccurate after 20 to 48 s (damping 1e-7 at 80 states).
+    """
+    A, B, C, D, w = fe_beam(80, coords=coords, zeta=zeta)
+    sys = (A, B, C, np.array([[d]]))
+    c = certify_spr(sys)
+    assert c.verdict.value == "certified" and c.solver["name"] == "riccati", (c.reason, c.evidence)
+    assert c.verify()
+    assert c.evidence["riccati_weighting"] != "identity" and c.evidence["riccati_decision_ratio"] >= 1.0
+    # the second method: Re G(j w) - d >= 0 at and between the resonances, by complex solves on the data
+    # (the Hermitian part of the beam alone is the dissipation, >= 0), and the modal damping is positive
+    ws = np.unique(np.concatenate([w, np.sqrt(w[:-1] * w[1:]), [0.1 * w[0], 10.0 * w[-1]]]))
+    n = A.shape[0]
+    re = [float((C @ np.linalg.solve(1j * x * np.eye(n) - A, B)).real[0, 0]) for x in ws]
+    assert min(re) >= -1e-9 * max(abs(r) for r in re)
+    if coords == "modal":
+        assert np.max(np.linalg.eigvals(A).real) < 0
+
+
 def test_fe_beam_with_a_flipped_sensor_is_refuted():
     """Not only certificates: a non-collocated sign on one mode of the modal beam is not PR."""
     A, B, C, D, _ = fe_beam(80, coords="modal", zeta=1e-3)

@@ -294,7 +294,8 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
                                           keep_transfer=bool(out.evidence.get("certificate_transfers", False)),
                                           transfer={k: out.evidence[k] for k in ("transfer_margin",
                                                                                  "transfer_perturbation")
-                                                    if k in out.evidence})
+                                                    if k in out.evidence},
+                                          prove_transfer=lambda P: _rigorous_transfer(data, out, strict, tols))
     except (ArithmeticError, ValueError, np.linalg.LinAlgError, MemoryError) as exc:
         # the refinement only improves a certificate already checked: it never costs the verdict
         out.evidence["given_refinement"] = {"attempted": True, "accepted": False,
@@ -307,7 +308,7 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
         out.evidence.update({k: v for k, v in chk["info"].items() if k != "failures"})
 
 
-def _rigorous_transfer(data: StateSpaceData, out: Outcome, strict: bool, tols: Mapping[str, float]) -> None:
+def _rigorous_transfer(data: StateSpaceData, out: Outcome, strict: bool, tols: Mapping[str, float]) -> bool:
     """``certificate_transfers`` by a proof when the first-order bound does not decide it.
 
     A certificate built in a working realization *transfers* when it proves SPR (PR) of the given data, not
@@ -316,39 +317,42 @@ def _rigorous_transfer(data: StateSpaceData, out: Outcome, strict: bool, tols: M
     ``P`` is checked on the given floats in ball arithmetic (:func:`lmispr.certify.checks.rigorous.rigorous_kyp_check`,
     up to ``rigorous_transfer_max_states`` states, when python-flint is installed). A proof sets
     ``certificate_transfers`` True with ``transfer_basis`` ``"rigorous"``; the outcome is recorded in
-    ``evidence["rigorous_transfer"]`` either way. It never changes the verdict or ``P``.
+    ``evidence["rigorous_transfer"]`` either way. It never changes the verdict or ``P``. Returns True when
+    this call proved it (also called by the given-coordinate refinement, before its SDP).
     """
     ev = out.evidence
     if out.working is None or "certificate_transfers" not in ev:
-        return
+        return False
     if ev["certificate_transfers"]:
-        ev["transfer_basis"] = "first_order"
-        return
+        ev.setdefault("transfer_basis", "first_order")
+        return False
     n = data.nstates
     limit = int(tols.get("rigorous_transfer_max_states", 0))
     if n > limit:
         ev["rigorous_transfer"] = {"attempted": False,
                                    "why": f"n = {n} > rigorous_transfer_max_states = {limit}"}
-        return
+        return False
     try:
         from .checks.rigorous import require_flint, rigorous_kyp_check
 
         require_flint()
     except ImportError:
         ev["rigorous_transfer"] = {"attempted": False, "why": "python-flint is not installed (lmispr[rigorous])"}
-        return
+        return False
     t = time.perf_counter()
     try:
         chk = rigorous_kyp_check(data.A, data.B, data.C, data.D, out.P, strict=strict)
     except (ArithmeticError, ValueError, MemoryError) as exc:
         ev["rigorous_transfer"] = {"attempted": True, "proved": None, "reason": f"{type(exc).__name__}: {exc}"[:300],
                                    "seconds": time.perf_counter() - t}
-        return
+        return False
     ev["rigorous_transfer"] = {"attempted": True, "proved": chk.proved, "reason": chk.reason,
                                "seconds": time.perf_counter() - t}
     if chk.proved is True:
         ev["certificate_transfers"] = True
         ev["transfer_basis"] = "rigorous"
+        return True
+    return False
 
 
 def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: Any,
@@ -417,8 +421,10 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
             out = lmi_route(data, strict, tols, solver, solver_options, lim, base,
                             an if an.holds is not False else None)
     if out.verdict is Verdict.CERTIFIED and out.P is not None:
-        _refine_given(data, out, strict, tols)
-        _rigorous_transfer(data, out, strict, tols)
+        P_first = out.P
+        _refine_given(data, out, strict, tols)       # may prove the transfer of P_first on the way
+        if out.P is not P_first or "rigorous_transfer" not in out.evidence:
+            _rigorous_transfer(data, out, strict, tols)
     c = Certificate(verdict=out.verdict, strict=strict, method=method, system=data, P=out.P,
                     margins=dict(out.margins), evidence=dict(out.evidence), solver=dict(out.solver),
                     tolerances=dict(tols), seconds=time.perf_counter() - t0, working=out.working, T=out.T,

@@ -740,5 +740,16 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
         fails.append("no certificate P for the given coordinates")
     if strict and not fails:
         info.update(_transfer(working, T, Pw, res, system, null_dim, Ti))
+    if fails and P is not None:
+        # the working realization does not carry the certificate (not similar to rounding level, or P_working
+        # fails there), but P may still pass the check on the given data alone, with the given data's own
+        # equality tolerance (the one used without a working realization): that check decides
+        kw_g = _kyp_kwargs(strict, null_dim, tolerances)
+        kw_g["eq_rtol"] += _equality_rtol(system, None, None, null_dim)
+        chk_o = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw_g)
+        if chk_o.ok:
+            info.update({"decided_in": "given", "working_check_failures": fails, "failures": [],
+                         "P_checked_in_given": True})
+            return True, dict(chk_o.margins), info
     info["failures"] = fails
     return not fails, dict(chk_w.margins), info

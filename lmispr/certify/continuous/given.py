@@ -207,7 +207,7 @@ def refine_solvers(n: int) -> tuple[str, ...]:
 
 def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: Any, P: Any, P_working: Any,
                     strict: bool, null_dim: int | None, tols: Mapping[str, float], *, keep_transfer: bool = False,
-                    transfer: Mapping[str, float] | None = None
+                    transfer: Mapping[str, float] | None = None, prove_transfer: Any = None
                     ) -> tuple[np.ndarray, np.ndarray | None, dict[str, Any], dict[str, Any] | None]:
     """A certificate that transfers and passes a plain check in the given coordinates, when one is found.
 
@@ -243,6 +243,11 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
         :func:`_margin_sdp`): first
         ``min(transfer_margin, TRANSFER_FLOOR_FACTOR * transfer_perturbation)``,
         then ``transfer_margin``; the check decides.
+    prove_transfer : callable, optional
+        ``prove_transfer(P) -> bool``: a proof that ``P`` is a certificate of
+        the given data (the ball-arithmetic check). When the first ``P``
+        passes the plain check and only the transfer is missing, it is tried
+        before the SDP, and a proof makes the SDP unnecessary.
 
     Returns
     -------
@@ -294,6 +299,8 @@ def refine_in_given(given: StateSpaceData, working: StateSpaceData | None, T: An
                    plain_fraction_before=before.fraction)
         if before.passes and keep_transfer:
             why = "the certificate passes the plain check"
+        elif before.passes and prove_transfer is not None and prove_transfer(P):
+            why = "the certificate passes the plain check, and its transfer is proved"
         else:
             rec["rounding_units_before"] = rounding_units(given, P, working, T, P_working)
             budget = memory_budget(tols.get("lmi_memory_fraction", LMI_MEMORY_FRACTION))

@@ -9,6 +9,19 @@ which makes the Schur complement of the KYP matrix zero; then
 ``P_r = P_0 + delta Delta`` with ``F_cl' Delta + Delta F_cl = -I``
 (``F_cl = F - G X`` Hurwitz) makes it ``-delta I + delta^2 Delta G Delta``,
 negative definite for ``0 < delta < 1 / ||Delta G Delta||``.
+
+The independent check decides after a Jacobi scaling, against a rounding
+floor proportional to ``|P| |A|`` (:func:`_decision_ratio`). On a lightly
+damped structure with ``D + D' > 0`` the uniform margin ``delta I`` is far
+below that floor in the stiff directions, so when the first ``P_r`` does not
+pass it comfortably, ``Delta_W`` with ``F_cl' Delta_W + Delta_W F_cl = -W``,
+``W = diag(|P_0| |A| + (|P_0| |A|)')`` (and that plus the diagonal of
+``E R^-1 E'``, ``E = P_0 B - C'``) is tried, with ``delta`` from
+``lambda_max(W^-1/2 Delta_W G Delta_W W^-1/2)``, and the ``P_r`` with the
+best decision ratio is kept (``evidence["riccati_weighting"]``). Measured
+on the collocated FE beams of ``tests/structures.py`` with ``D = 0.01`` or
+``1``: at 80 states and damping 1e-7, and at 80 to 400 states and damping
+1e-4, every case is certified (before: LMI fallback, inaccurate, 20 to 48 s).
 """
 
 from __future__ import annotations
@@ -21,7 +34,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from ...systems import symmetrize
+from ..checks.kyp import _jacobi_min_eig
 from ..numerics.analysis import AxisTest, _Analysis, _result
+from ..numerics.decisions import DECISION_FACTOR
 from .exact import _spr_analysis
 from ..numerics.reduction import polish_equality
 from .subspace import stable_subspace_from_eigenvalues
@@ -86,38 +101,105 @@ def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) 
     P0 = -X
     Ar, Br, Cr, Dr = red.A_r, red.B_r, red.C_r, red.D_r
     Rr = Dr + Dr.T
-    # Delta G Delta with G = B_r R_r^-1 B_r' (the Hamiltonian's G), from the n x m factor
-    DB = Delta @ Br
-    NG = symmetrize(DB @ np.linalg.solve(Rr, DB.T))
-    nN = float(np.linalg.norm(NG))
-    nD = max(float(np.linalg.norm(Delta)), 1e-300)
-    base = 1.0 / nN if nN > 0 else max(float(np.linalg.norm(P0)), 1.0) / nD
-    # choose delta by the margin of the reduced KYP matrix (congruent to the full one)
-    P0A, DA = P0 @ Ar, Delta @ Ar
-    P0B = P0 @ Br - Cr.T
-    best, best_m = None, -np.inf
-    for theta in (0.5, 0.15, 0.03):
-        d = theta * base
-        Pr = P0 + d * Delta
-        E = P0B + d * DB
-        L = P0A + d * DA
-        Mr = np.block([[symmetrize(L + L.T), E], [E.T, -Rr]])
-        lam = np.linalg.eigvalsh(-Mr)
-        mm = float(lam[0] / max(float(np.max(np.abs(lam))), 1e-300))
-        if mm > best_m:
-            best, best_m = Pr, mm
+    best, best_m = _delta_step(P0, Delta, Ar, Br, Cr, Rr, np.eye(N), (0.5, 0.15, 0.03), "unscaled")
     if not best_m > 0:
         return None, "no delta gave a negative definite reduced KYP matrix"
+    ratio = _decision_ratio(best, Ar, Br, Cr, Rr)
+    an.evidence["riccati_weighting"] = "identity"
+    if ratio < _COMFORTABLE_RATIO:
+        # the check decides after a Jacobi scaling, against a rounding floor that grows with |P| |A|: on a lightly
+        # damped structure the uniform margin delta I is far below that floor in the stiff directions. Weight the
+        # Lyapunov right-hand side by the rounding magnitude instead, F_cl' Delta_W + Delta_W F_cl = -W,
+        # W = diag(|P_0| |A| + (|P_0| |A|)') (+ the diagonal of E R^-1 E', E = P_0 B - C'), so that the margin
+        # delta W of the Schur complement is uniform relative to the floor; keep whichever passes best
+        E0 = P0 @ Br - Cr.T
+        mag = 2.0 * np.einsum("ij,ji->i", np.abs(P0), np.abs(Ar))
+        ere = np.einsum("ij,ij->i", E0, np.linalg.solve(Rr, E0.T).T)
+        for name, w in (("magnitude", mag), ("magnitude + E R^-1 E'", mag + np.maximum(ere, 0.0))):
+            if not (np.all(np.isfinite(w)) and np.all(w > 0)):
+                continue
+            Dw = _closed_loop_lyapunov(T[:N, :N], lu, U1, w)
+            if Dw is None or not np.all(np.isfinite(Dw)):
+                continue
+            Pw, _ = _delta_step(P0, Dw, Ar, Br, Cr, Rr, np.diag(w), (0.7, 0.5, 0.3), "decision")
+            if Pw is None:
+                continue
+            rw = _decision_ratio(Pw, Ar, Br, Cr, Rr)
+            if rw > ratio:
+                best, ratio = Pw, rw
+                an.evidence["riccati_weighting"] = name
+    an.evidence["riccati_decision_ratio"] = float(ratio)
     return best, "ok"
 
 
-def _closed_loop_lyapunov(T11: np.ndarray, lu: Any, U1: np.ndarray) -> np.ndarray | None:
-    """``Delta`` with ``F_cl' Delta + Delta F_cl = -I``, ``F_cl = U1 T11 U1^-1``, by LAPACK ``trsyl``.
+#: A Riccati certificate whose decision ratio (:func:`_decision_ratio`) reaches this is kept as it is.
+_COMFORTABLE_RATIO = 2.0
 
-    A block-diagonal ``T11`` (from :mod:`lmispr.certify.continuous.subspace`)
-    is solved entrywise instead (:func:`_diagonal_lyapunov`).
+
+def _decision_ratio(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, R: np.ndarray) -> float:
+    """``lambda_min`` of the Jacobi-scaled negative KYP matrix over ``DECISION_FACTOR`` times its rounding floor.
+
+    The quantity :func:`lmispr.certify.checks.kyp.check_kyp_certificate` compares (above 1 it passes that
+    step), on the reduced realization (a diagonal scaling does not change it).
     """
-    W = U1.T @ U1
+    PA = P @ A
+    L = symmetrize(PA + PA.T)
+    E = P @ B - C.T
+    aPA = np.abs(P) @ np.abs(A)
+    magE = np.abs(P) @ np.abs(B) + np.abs(C.T)
+    M = -np.block([[L, E], [E.T, -R]])
+    Mag = np.block([[aPA + aPA.T, magE], [magE.T, np.abs(R)]])
+    lam, _, floor = _jacobi_min_eig(M, Mag)
+    return float(lam / max(DECISION_FACTOR * floor, 1e-300))
+
+
+def _delta_step(P0: np.ndarray, Delta: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, R: np.ndarray,
+                W: np.ndarray, thetas: tuple[float, ...], measure: str) -> tuple[np.ndarray | None, float]:
+    """The best ``P_0 + delta Delta`` over ``delta = theta / lambda_max(W^-1/2 Delta G Delta W^-1/2)``.
+
+    With ``F_cl' Delta + Delta F_cl = -W`` the Schur complement of the KYP matrix at ``P_0 + delta Delta`` is
+    ``-delta W + delta^2 Delta G Delta`` (``G = B R^-1 B'``), negative definite for ``theta < 1``. ``measure``:
+    ``"unscaled"``, ``lambda_min / max |lambda|`` of the reduced KYP matrix (with ``W = I`` the bound uses the
+    Frobenius norm, as before), or ``"decision"``, :func:`_decision_ratio`.
+    """
+    DB = Delta @ B
+    NG = symmetrize(DB @ np.linalg.solve(R, DB.T))
+    if measure == "unscaled":
+        nN = float(np.linalg.norm(NG))
+        nD = max(float(np.linalg.norm(Delta)), 1e-300)
+        base = 1.0 / nN if nN > 0 else max(float(np.linalg.norm(P0)), 1.0) / nD
+    else:
+        s = 1.0 / np.sqrt(np.diag(W))
+        top = float(np.linalg.eigvalsh(symmetrize(s[:, None] * NG * s[None, :]))[-1])
+        if not (np.isfinite(top) and top > 0):
+            return None, -np.inf
+        base = 1.0 / top
+    P0A, DA = P0 @ A, Delta @ A
+    P0B = P0 @ B - C.T
+    best, best_m = None, -np.inf
+    for theta in thetas:
+        d = theta * base
+        Pr = P0 + d * Delta
+        if measure == "unscaled":
+            E = P0B + d * DB
+            L = P0A + d * DA
+            lam = np.linalg.eigvalsh(-np.block([[symmetrize(L + L.T), E], [E.T, -R]]))
+            mm = float(lam[0] / max(float(np.max(np.abs(lam))), 1e-300))
+        else:
+            mm = _decision_ratio(Pr, A, B, C, R)
+        if mm > best_m:
+            best, best_m = Pr, mm
+    return best, best_m
+
+
+def _closed_loop_lyapunov(T11: np.ndarray, lu: Any, U1: np.ndarray, weight: np.ndarray | None = None
+                          ) -> np.ndarray | None:
+    """``Delta`` with ``F_cl' Delta + Delta F_cl = -W``, ``F_cl = U1 T11 U1^-1``, by LAPACK ``trsyl``.
+
+    ``W = I``, or ``diag(weight)``. A block-diagonal ``T11`` (from
+    :mod:`lmispr.certify.continuous.subspace`) is solved entrywise instead (:func:`_diagonal_lyapunov`).
+    """
+    W = U1.T @ U1 if weight is None else U1.T @ (np.asarray(weight, dtype=float)[:, None] * U1)
     Y = _diagonal_lyapunov(T11, W)
     if Y is None:
         Y, scale, info = sla.lapack.dtrsyl(T11, T11, -W, trana="T", tranb="N")

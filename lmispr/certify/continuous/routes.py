@@ -160,7 +160,8 @@ def _schur_retry(an: _Analysis, tols: Mapping[str, float], ev: dict[str, Any], t
     an.ham_eigenvalues = None
     P_w, msg = strict_working_certificate(an)
     ev["riccati"] = msg
-    ev["stable_subspace"] = an.evidence.get("stable_subspace")
+    for k in ("stable_subspace", "riccati_weighting", "riccati_decision_ratio"):
+        ev[k] = an.evidence.get(k)
     ev["eigenvalue_subspace_failures"] = list(fails)
     if P_w is None:
         return None, fails
@@ -201,8 +202,9 @@ def exact_route(data: StateSpaceData, strict: bool, tols: Mapping[str, float]
     P_w, msg, ref = None, "", None
     if strict and (an.holds is True or an.reason == "hermitian_part_margin_below_tol"):
         P_w, msg = strict_working_certificate(an)
-        if "stable_subspace" in an.evidence:
-            ev["stable_subspace"] = an.evidence["stable_subspace"]
+        for k in ("stable_subspace", "riccati_weighting", "riccati_decision_ratio"):
+            if k in an.evidence:
+                ev[k] = an.evidence[k]
     elif not strict and (an.holds is True or an.reason in ("marginally_stable", "hermitian_part_undecided")):
         P_w, msg, ref = pr_working_certificate(an.work, an.tols, cb_allow=cb_allowance(an.given, an.tols, an.work))
         an.null_dim = feedthrough_split(an.given.D, tol=tols["feedthrough_tol"],

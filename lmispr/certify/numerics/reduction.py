@@ -199,10 +199,13 @@ def symmetric_correction(P: Any, B: Any, C: Any, W2: Any | None = None) -> np.nd
     if B.shape[1] == 0:
         return P
     E = P @ B - C.T
-    U, Rb = np.linalg.qr(B)
-    if np.min(np.abs(np.diag(Rb))) <= 1e-14 * max(float(np.abs(Rb).max()), 1e-300):
+    # B = U diag(sv) V' on its numerical range (an SVD, not a QR: B2 may have more columns than rows, or lower rank,
+    # when D + D' has a null space wider than the state); Delta U = F = E V diag(sv)^-1 in the least-squares sense
+    U, sv, Vt = np.linalg.svd(B, full_matrices=False)
+    if not sv.size or sv[0] == 0.0:
         return P
-    F = np.linalg.solve(Rb.T, E.T).T          # F = E Rb^-1, so Delta U = F
+    r = int(np.sum(sv > 1e-14 * sv[0]))
+    U, F = U[:, :r], (E @ Vt[:r].T) / sv[:r]
     S = symmetrize(U.T @ F)
     G = F - U @ (U.T @ F)                      # (I - U U') F
     Delta = U @ S @ U.T + G @ U.T + U @ G.T
