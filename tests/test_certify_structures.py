@@ -82,6 +82,26 @@ def test_fe_beam_with_feedthrough_is_spr_certified(coords, zeta, d):
         assert np.max(np.linalg.eigvals(A).real) < 0
 
 
+def test_fe_beam_with_feedthrough_below_the_floor_is_proved_in_ball_arithmetic():
+    """160 states, damping 1e-7, d = 1: the best Riccati certificate's margin is 0.76 of the check's decision
+    floor (10 x the a-priori rounding bound); the ball-arithmetic check proves it instead (python-flint)."""
+    pytest.importorskip("flint")
+    from lmispr.certify.checks.kyp import check_kyp_certificate
+
+    A, B, C, _, w = fe_beam(160, coords="modal", zeta=1e-7)
+    sys = (A, B, C, np.array([[1.0]]))
+    c = certify_spr(sys)
+    assert c.verdict.value == "certified" and c.margins.get("rigorous") is True, (c.reason, c.evidence)
+    assert c.verify()
+    # without the ball-arithmetic fallback the same P fails only by the rounding floor
+    plain = check_kyp_certificate(A, B, C, np.array([[1.0]]), c.P, rigorous_max_states=0)
+    assert not plain.ok and all("floor" in f for f in plain.failures)
+    # and a P made indefinite (one diagonal entry negated) is rejected, by the ball-arithmetic check as well
+    bad = c.P.copy()
+    bad[0, 0] = -abs(bad[0, 0])
+    assert not check_kyp_certificate(A, B, C, np.array([[1.0]]), bad).ok
+
+
 def test_fe_beam_with_a_flipped_sensor_is_refuted():
     """Not only certificates: a non-collocated sign on one mode of the modal beam is not PR."""
     A, B, C, D, _ = fe_beam(80, coords="modal", zeta=1e-3)

@@ -146,7 +146,8 @@ def _exact_strict_check(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarr
 def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: bool = True,
                           null_dim: int | None = None, rtol: float = 0.0, eq_rtol: float = 1e-9,
                           pr_rtol: float = 1e-7, feedthrough_tol: float = 1e-12,
-                          exact_max_size: int = 24, diagnostics: bool = True) -> KYPCheck:
+                          exact_max_size: int = 24, rigorous_max_states: int | None = None,
+                          diagnostics: bool = True) -> KYPCheck:
     """Independent numpy check of a KYP certificate ``P`` (see the module docstring).
 
     Parameters
@@ -183,6 +184,15 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
         ``D + D'`` is zero or definite, definiteness is decided exactly in
         rational arithmetic if ``n + m <= exact_max_size`` (default 24);
         ``margins["exact"]`` is then True.
+    rigorous_max_states : int, optional
+        Strict check only: when the failures are of the rounding floor only
+        and the rational check is too large (or for ``n + m`` above
+        ``exact_max_size``), and python-flint is installed, definiteness is
+        decided in ball arithmetic by
+        :func:`lmispr.certify.checks.rigorous.rigorous_kyp_check` up to this
+        many states (default :data:`RIGOROUS_CHECK_MAX_STATES`, 0 switches it
+        off); a proof passes the check with ``margins["rigorous"]`` True.
+        Without python-flint the floor decides, as before.
     diagnostics : bool
         Compute the margins that are reported but decide nothing
         (``P_min_eig_rel``, ``lyapunov_min_eig_rel``,
@@ -249,7 +259,38 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
             t.fails = []
         else:
             t.fails.append("the exact rational check failed")
+    lim = RIGOROUS_CHECK_MAX_STATES if rigorous_max_states is None else int(rigorous_max_states)
+    if (strict and t.fails and len(t.fails) == len(t.floor_only) and "exact" not in t.margins and n <= lim
+            and k in (0, m) and np.array_equal(Pm, Pm.T)):
+        proved = _rigorous_definiteness(A, B, C, D, Pm)
+        if proved is not None:
+            t.margins["rigorous"] = proved
+            if proved:
+                t.fails = []
+            else:
+                t.fails.append("the ball-arithmetic check did not prove it")
     return t.result()
+
+
+#: :func:`check_kyp_certificate`: a strict certificate that fails only by the rounding floor is decided in
+#: ball arithmetic up to this many states (python-flint). Measured: 0.4 s for a 160-state modal beam.
+RIGOROUS_CHECK_MAX_STATES = 200
+
+
+def _rigorous_definiteness(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, P: np.ndarray
+                           ) -> bool | None:
+    """True when :func:`~lmispr.certify.checks.rigorous.rigorous_kyp_check` proves the strict certificate, False
+    when it does not, None without python-flint (or when it raises)."""
+    try:
+        from .rigorous import require_flint, rigorous_kyp_check
+
+        require_flint()
+    except ImportError:
+        return None
+    try:
+        return rigorous_kyp_check(A, B, C, D, P, strict=True).proved is True
+    except (ArithmeticError, ValueError, MemoryError):
+        return None
 
 
 @dataclass
