@@ -143,6 +143,12 @@ An eigenvalue decidedly in the open right half-plane is REFUTED.
     ``lmispr[rigorous]``) up to this many states (0 switches it off); a
     proof sets ``certificate_transfers`` True with ``transfer_basis``
     ``"rigorous"`` (``evidence["rigorous_transfer"]`` has the record).
+``rigorous_check_max_states`` (200)
+    The independent check decides a strict certificate whose only failures
+    are of its rounding floor in ball arithmetic (python-flint) up to this
+    many states (0 switches it off); ``margins["rigorous"]`` records it.
+    Without python-flint the floor decides, so ``verify()`` of such a
+    certificate is False there.
 ``lmi_memory_fraction`` (0.25)
     The LMI's memory budget as a fraction of the physical memory (at most
     half of what an address-space limit ``RLIMIT_AS`` leaves). Before any
@@ -295,7 +301,8 @@ def _refine_given(data: StateSpaceData, out: Outcome, strict: bool, tols: Mappin
                                           transfer={k: out.evidence[k] for k in ("transfer_margin",
                                                                                  "transfer_perturbation")
                                                     if k in out.evidence},
-                                          prove_transfer=lambda P: _rigorous_transfer(data, out, strict, tols))
+                                          prove_transfer=lambda P: (P is out.P
+                                                                    and _rigorous_transfer(data, out, strict, tols)))
     except (ArithmeticError, ValueError, np.linalg.LinAlgError, MemoryError) as exc:
         # the refinement only improves a certificate already checked: it never costs the verdict
         out.evidence["given_refinement"] = {"attempted": True, "accepted": False,
@@ -423,7 +430,10 @@ def _certify(sys: Any, strict: bool, method: str, solver: Any, solver_options: A
     if out.verdict is Verdict.CERTIFIED and out.P is not None:
         P_first = out.P
         _refine_given(data, out, strict, tols)       # may prove the transfer of P_first on the way
-        if out.P is not P_first or "rigorous_transfer" not in out.evidence:
+        if out.P is not P_first:                     # a refined P: the record of the first one goes
+            for k in ("rigorous_transfer", "transfer_basis"):
+                out.evidence.pop(k, None)
+        if "rigorous_transfer" not in out.evidence:
             _rigorous_transfer(data, out, strict, tols)
     c = Certificate(verdict=out.verdict, strict=strict, method=method, system=data, P=out.P,
                     margins=dict(out.margins), evidence=dict(out.evidence), solver=dict(out.solver),

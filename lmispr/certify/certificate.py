@@ -23,7 +23,7 @@ import numpy as np
 
 from ..systems import StateSpaceData, as_real_number
 from .checks.discrete_kyp import check_discrete_kyp_certificate, check_discrete_refutation
-from .checks.kyp import check_certificate, check_refutation
+from .checks.kyp import RIGOROUS_CHECK_MAX_STATES, check_certificate, check_refutation
 from .checks.rigorous import RIGOROUS_TRANSFER_MAX_STATES
 from .continuous.given import GIVEN_REFINE_MAX_STATES, GIVEN_REFINE_SECONDS
 from .continuous.lmi import AUTO_LMI_SECONDS, LMI_MEMORY_FRACTION
@@ -46,6 +46,7 @@ DEFAULT_TOLERANCES: Mapping[str, float] = {
     "given_refine_max_states": GIVEN_REFINE_MAX_STATES,
     "given_refine_seconds": GIVEN_REFINE_SECONDS,
     "rigorous_transfer_max_states": RIGOROUS_TRANSFER_MAX_STATES,
+    "rigorous_check_max_states": RIGOROUS_CHECK_MAX_STATES,
     "auto_lmi_seconds": AUTO_LMI_SECONDS,
 }
 

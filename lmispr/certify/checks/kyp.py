@@ -581,7 +581,8 @@ def check_refutation(system: StateSpaceData, evidence: Mapping[str, Any], strict
 def _kyp_kwargs(strict: bool, null_dim: int, tolerances: Mapping[str, float]) -> dict[str, Any]:
     return {"strict": strict, "null_dim": null_dim, "rtol": float(tolerances["rtol"]),
             "eq_rtol": float(tolerances["eq_rtol"]), "pr_rtol": float(tolerances["pr_rtol"]),
-            "feedthrough_tol": float(tolerances["feedthrough_tol"])}
+            "feedthrough_tol": float(tolerances["feedthrough_tol"]),
+            "rigorous_max_states": int(tolerances.get("rigorous_check_max_states", RIGOROUS_CHECK_MAX_STATES))}
 
 
 def _transfer(working: StateSpaceData, T: np.ndarray, P_w: np.ndarray, res: Mapping[str, float],
@@ -748,7 +749,8 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
     if working is None:
         kw["eq_rtol"] += _equality_rtol(system, working, T, null_dim)
         chk = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw)
-        return chk.ok, dict(chk.margins), {"failures": list(chk.failures), "P_checked_in_given": bool(chk.ok)}
+        return chk.ok, dict(chk.margins), {"failures": list(chk.failures), "P_checked_in_given": bool(chk.ok),
+                                           "decided_in": "given"}
     T = np.asarray(T, dtype=float)
     fails: list[str] = []
     res = similarity_residuals(system, working, T)
@@ -781,16 +783,21 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
         fails.append("no certificate P for the given coordinates")
     if strict and not fails:
         info.update(_transfer(working, T, Pw, res, system, null_dim, Ti))
-    if fails and P is not None:
+    if fails and P is not None and strict and chk_g is not None and chk_g.ok:
         # the working realization does not carry the certificate (not similar to rounding level, or P_working
-        # fails there), but P may still pass the check on the given data alone, with the given data's own
-        # equality tolerance (the one used without a working realization): that check decides
-        kw_g = _kyp_kwargs(strict, null_dim, tolerances)
-        kw_g["eq_rtol"] += _equality_rtol(system, None, None, null_dim)
-        chk_o = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw_g)
-        if chk_o.ok:
+        # fails there), and the given coordinates are the ill-conditioned ones, where the floating-point check
+        # is loosest (its equality tolerance grows with |P| |B|): P is accepted on the given data only with a
+        # proof, in ball arithmetic (a rounded P of a system that is not SPR passed the plain check there)
+        k = int(null_dim)
+        m = system.ninputs
+        lim = int(tolerances.get("rigorous_check_max_states", RIGOROUS_CHECK_MAX_STATES))
+        Ps = symmetrize(np.asarray(P, dtype=float))      # the ball check proves its symmetric part
+        if system.nstates <= lim and k in (0, m) \
+                and _rigorous_definiteness(system.A, system.B, system.C, system.D, Ps):
+            chk_o = check_kyp_certificate(system.A, system.B, system.C, system.D, P, **kw)
             info.update({"decided_in": "given", "working_check_failures": fails, "failures": [],
-                         "P_checked_in_given": True})
+                         "P_checked_in_given": True, "given_proof": "rigorous"})
             return True, dict(chk_o.margins), info
+    info["decided_in"] = "working"
     info["failures"] = fails
     return not fails, dict(chk_w.margins), info

@@ -34,11 +34,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from ...systems import symmetrize
-from ..checks.kyp import _jacobi_min_eig
+from ..checks.kyp import _jacobi_min_eig, _KYPBlocks
 from ..numerics.analysis import AxisTest, _Analysis, _result
 from ..numerics.decisions import DECISION_FACTOR
 from .exact import _spr_analysis
-from ..numerics.reduction import polish_equality
+from ..numerics.reduction import feedthrough_split, polish_equality
 from .subspace import stable_subspace_from_eigenvalues
 
 __all__ = [
@@ -77,6 +77,8 @@ def _riccati_from_basis(an: _Analysis, T: np.ndarray, Z: np.ndarray, sdim: int) 
     """``P_r`` from a basis ``Z[:, :N]`` of the stable subspace of ``an.ham`` with ``H Z = Z T`` there."""
     red = an.reduction
     N = red.A_r.shape[0]
+    for k in ("riccati_weighting", "riccati_decision_ratio"):   # of an earlier attempt (the Schur retry)
+        an.evidence.pop(k, None)
     if sdim != N:
         return None, f"the Hamiltonian has {sdim} stable eigenvalues, expected {N}"
     U1, U2 = Z[:N, :N], Z[N:, :N]
@@ -142,14 +144,8 @@ def _decision_ratio(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, 
     The quantity :func:`lmispr.certify.checks.kyp.check_kyp_certificate` compares (above 1 it passes that
     step), on the reduced realization (a diagonal scaling does not change it).
     """
-    PA = P @ A
-    L = symmetrize(PA + PA.T)
-    E = P @ B - C.T
-    aPA = np.abs(P) @ np.abs(A)
-    magE = np.abs(P) @ np.abs(B) + np.abs(C.T)
-    M = -np.block([[L, E], [E.T, -R]])
-    Mag = np.block([[aPA + aPA.T, magE], [magE.T, np.abs(R)]])
-    lam, _, floor = _jacobi_min_eig(M, Mag)
+    b = _KYPBlocks.build(A, B, C, 0.5 * R, symmetrize(P), feedthrough_split(0.5 * R, 0))
+    lam, _, floor = _jacobi_min_eig(-b.Mc, b.Mag)
     return float(lam / max(DECISION_FACTOR * floor, 1e-300))
 
 

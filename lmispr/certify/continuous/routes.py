@@ -87,6 +87,8 @@ def _certified(an: _Analysis, P_w: np.ndarray, strict: bool, tols: Mapping[str, 
     ev["reason"] = "spr" if strict else "pr"
     ev["null_dim"] = null_dim
     margins["hurwitz_margin"] = float(an.evidence.get("hurwitz_margin", float("nan")))
+    if info.get("decided_in") == "given":       # proved on the given data; the working realization carries nothing
+        working, T = None, None
     return Outcome(Verdict.CERTIFIED, P=P, P_working=None if working is None else P_w, working=working, T=T,
                    margins=margins, evidence=ev, solver=solver), []
 

@@ -398,6 +398,10 @@ def hermitian_margin(G: np.ndarray, Mag: np.ndarray, E: np.ndarray, floor: float
     """
     from .decisions import norm_bound, sym_eig_bound
 
+    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(Mag)) and np.all(np.isfinite(E))):
+        # at a pole (s I - A singular: a rigid-body mode at w = 0) the response is not finite: undecided
+        nan = float("nan")
+        return {"lam": nan, "bound": float("inf"), "estimate": float("inf"), "mu": nan, "nmag": nan, "rho": nan}
     c = np.maximum(Mag.sum(axis=1), Mag.sum(axis=0))
     sc = 1.0 / np.sqrt(np.where(c > 0, c, 1.0))
     S2 = sc[:, None] * sc[None, :]

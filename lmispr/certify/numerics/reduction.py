@@ -178,9 +178,11 @@ def symmetric_correction(P: Any, B: Any, C: Any, W2: Any | None = None) -> np.nd
     """Return the symmetric ``P`` nearest to ``P`` (Frobenius) with ``(P B - C') W2 = 0``.
 
     With ``B2 = B W2`` and ``C2 = W2' C`` the correction ``Delta`` is the
-    minimum-norm symmetric solution of ``Delta B2 = P B2 - C2'`` (the
-    symmetric part of ``B2' (P B2 - C2')`` is used, which is exact when
-    ``C2 B2`` is symmetric). It is used to polish a solver's ``P`` so that
+    minimum-norm symmetric solution of ``Delta B2 = P B2 - C2'``, in the
+    least-squares sense: with a thin SVD ``B2 = U diag(s) V'`` on its
+    numerical range (``B2`` may have more columns than rows, or lower rank),
+    ``Delta U = F = E V diag(s)^-1`` (``E = P B2 - C2'``) and the symmetric
+    part of ``U' F`` is used, which is exact when ``C2 B2`` is symmetric. It is used to polish a solver's ``P`` so that
     the equality holds to rounding error.
 
     Examples

@@ -21,12 +21,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
 from ...systems import as_real_number, as_real_vector, as_statespace_data
 from .analysis import _RHO_FLOOR, AxisTest, _Analysis, _result, _setup
 from .conditions import _pr_necessary, _spr_necessary
-from .decisions import Decision, decide, gamma, gamma_estimate
+from .decisions import DECISION_FACTOR, Decision, decide, gamma, gamma_estimate
 from .frequency import FrequencyEvaluator, bounded_response, hermitian_margin, refined_response
 from .realization import scale_realization
 from .working import working_realization
@@ -274,6 +275,33 @@ def _set_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, 
     definite beyond rounding (only by less than the tolerance), or the bound
     swamps the margin, and the certificate decides.
     """
+    d = _witness_decision(an, w_s, rho, src, source, tol, strict)
+    if d.holds is False and not strict and not _beyond_pr_tolerance(an, w_s):
+        # the witness was chosen in the metric relative to |G(j w)|; the frequency of the most negative
+        # Hermitian part itself is tried before the test is left undecided
+        w2 = _most_negative_frequency(an)
+        below = an.evidence.get("pr_violation_below_tolerance")
+        if w2 is None or w2 == w_s:
+            an.holds, an.reason = None, "hermitian_part_undecided"
+            return
+        rho2 = float(an.rho_G([w2])[0][0])
+        d = _witness_decision(an, w2, rho2, src, "most negative Hermitian part", tol, strict)
+        # a frequency found by minimising a computed value is biased towards its rounding errors: this witness
+        # must stand out of its bound by the decision factor, not only by the bound itself
+        clear = d.value + DECISION_FACTOR * d.bound <= d.threshold
+        if d.holds is False and not (clear and _beyond_pr_tolerance(an, w2)):
+            an.holds, an.reason = None, "hermitian_part_undecided"
+            return
+        an.evidence["pr_violation_first_witness"] = below
+    if d.holds is False:
+        an.holds, an.reason = False, ("hermitian_part_not_positive_definite" if strict else "hermitian_part_negative")
+    else:
+        an.holds, an.reason = None, ("hermitian_part_margin_below_tol" if strict else "hermitian_part_undecided")
+
+
+def _witness_decision(an: _Analysis, w_s: float, rho: float, src: str, source: str | None, tol: float,
+                      strict: bool) -> Decision:
+    """:func:`frequency_verdict` at ``w_s``, with the witness and the decision's numbers in the evidence."""
     an.evidence.update(an.witness(w_s, rho, src))
     an.evidence.update({"source": source or src, "threshold": tol if strict else -tol})
     m, d = frequency_verdict(an, w_s, src, strict)
@@ -283,10 +311,122 @@ def _set_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, 
         an.evidence["witness_coordinates"] = "given"
     an.evidence.update({"lambda_scaled": m["lam"], "lambda_scaled_error_bound": m["bound"],
                         "lambda_scaled_threshold": d.threshold})
-    if d.holds is False:
-        an.holds, an.reason = False, ("hermitian_part_not_positive_definite" if strict else "hermitian_part_negative")
-    else:
-        an.holds, an.reason = None, ("hermitian_part_margin_below_tol" if strict else "hermitian_part_undecided")
+    return d
+
+
+def _most_negative_frequency(an: _Analysis) -> float | None:
+    """The scaled frequency where ``lambda_min(G + G^H)`` itself (not relative to ``|G|``) is smallest.
+
+    On a logarithmic grid of 241 points over ``[1e-6, 1e6]`` (the scaled system has ``||A|| ~ 1``) and the
+    poles' imaginary parts, refined by a bounded scalar search between the grid neighbours; None when no
+    finite value is negative.
+    """
+    lam = an.work.eigenvalues / an.scaling.c
+    grid = np.unique(np.concatenate([np.logspace(-6, 6, 241), np.abs(lam.imag[np.abs(lam.imag) > 0])]))
+    vals = np.array(an.ev.lambda_min(grid), dtype=float)
+    vals[~np.isfinite(vals)] = np.inf
+    i = int(np.argmin(vals))
+    if not vals[i] < 0:
+        return None
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    if hi > lo:
+        def f(x: float) -> float:
+            v = float(an.ev.lambda_min([float(np.exp(x))])[0])
+            return v if np.isfinite(v) else np.inf
+        r = minimize_scalar(f, bounds=(float(np.log(lo)), float(np.log(hi))), method="bounded",
+                            options={"xatol": 1e-6})
+        if r.success and np.isfinite(r.fun) and r.fun < vals[i]:
+            return float(np.exp(r.x))
+    return float(grid[i])
+
+
+def _beyond_pr_tolerance(an: _Analysis, w_s: float) -> bool:
+    """Is ``lambda_min(G(j w) + G(j w)^H)`` below ``-2 tol`` times the reference gain of ``G``?
+
+    A non-strict (PR) violation is decided in a metric scaled to the size of ``G`` *at that frequency*. Where
+    ``G`` itself vanishes (a zero at ``s = 0`` of a velocity-output structure, ``G(0) = 0`` exactly in the
+    model) that metric sees the rounding of the stored data as a violation: ``-1e-13`` at ``w = 4e-9`` for a
+    mass-spring chain moved by a dense similarity, a system whose PR certificate passes the check. PR verdicts
+    are made at a relative tolerance either way (the certificate's ``pr_rtol``), so a refutation also needs
+    the Hermitian part negative beyond ``2 tol`` (``tol``, default 1e-9) of the reference gain
+    ``gref / g^2`` (``max(1, ||D||)`` of the scaled realization, in the given units), evaluated in the given
+    coordinates (:func:`~lmispr.certify.numerics.frequency.bounded_response`). Otherwise the test is
+    undecided, with ``evidence["pr_violation_below_tolerance"]``.
+    """
+    g = an.given
+    w = float(an.scaling.omega_to_original(w_s))
+    try:
+        G, _, E = bounded_response(g.A, g.B, g.C, g.D, 1j * w)
+    except (np.linalg.LinAlgError, ValueError):
+        return True                    # the frequency test decided; this extra test has nothing to add
+    if not np.all(np.isfinite(G)):
+        return True                    # at a pole: the frequency test decided without this number
+    ref = 2.0 * float(an.tols["tol"]) * an.gref / an.scaling.g ** 2
+    lam = _hermitian_min(G)
+    snapped = _snap_marginal_poles(an, G, w)
+    if snapped is None:
+        an.evidence["pr_violation_below_tolerance"] = {"lambda_min": lam, "threshold": -ref, "omega": w,
+                                                       "why": "at a marginal pole"}
+        return False
+    lam_s = _hermitian_min(snapped)
+    # with a marginal pole moved, the rest of G must stand out of the evaluation's own error bound (it grows
+    # like 1 / |w - Im lambda|^2 near the pole, where the rounding of the data is amplified): by the decision
+    # factor, as the most negative frequency was searched for
+    bnd = 2.0 * float(np.linalg.norm(E)) if snapped is not G else 0.0
+    if lam < -ref and lam_s < -ref - DECISION_FACTOR * bnd:
+        return True
+    an.evidence["pr_violation_below_tolerance"] = {"lambda_min": lam, "lambda_min_axis_poles": lam_s,
+                                                   "error_bound": bnd, "threshold": -ref, "omega": w}
+    return False
+
+
+def _hermitian_min(G: np.ndarray) -> float:
+    H = G + G.conj().T
+    return float(np.linalg.eigvalsh(0.5 * (H + H.conj().T))[0])
+
+
+def _snap_marginal_poles(an: _Analysis, G: np.ndarray, w: float) -> np.ndarray | None:
+    """``G(j w)`` with every marginal pole moved onto the imaginary axis; None at such a pole.
+
+    A marginal eigenvalue (``|Re lambda| <= hurwitz_tol rho(A)``) is on the axis by the tolerance convention, but its rounded real part ``a`` still adds
+    ``Re r / (j w - lambda) ~ -r a / (w - Im lambda)^2`` to the Hermitian part near it: for a rigid-body mode
+    whose minimal realization has its pole at ``+4e-10``, ``-0.67`` at ``w = 1e-6``. A non-strict violation
+    must survive the term's removal: ``r_k = (C v_k)(w_k^H B) / (w_k^H v_k)`` from the eigenvectors of the
+    working realization, and ``G - sum_k r_k (1 / (j w - lambda_k) - 1 / (j w - j Im lambda_k))``; ``G``
+    itself (the same object) when no pole was moved.
+    """
+    lam = an.work.eigenvalues
+    if not lam.size:
+        return G
+    thr = float(an.tols["hurwitz_tol"]) * float(np.max(np.abs(lam)))
+    marg = [i for i in range(lam.size) if abs(lam[i].real) <= thr]       # on the axis by the Hurwitz tolerance
+    if not marg:
+        return G
+    W = an.data
+    try:
+        ev, VL, VR = sla.eig(W.A, left=True, right=True)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    out = np.array(G, dtype=complex)
+    used: set[int] = set()
+    moved = False
+    for i in marg:
+        k = int(np.argmin(np.abs(ev - lam[i]) + np.array([np.inf if j in used else 0.0 for j in range(ev.size)])))
+        used.add(k)
+        z = ev[k]
+        d = 1j * w - 1j * z.imag
+        if abs(d) <= 1e3 * max(abs(z.real), thr, 1e-300):
+            return None                # at the pole itself: no value to decide with
+        v, u = VR[:, k], VL[:, k]
+        den = np.vdot(u, v)
+        if not abs(den) > 1e-6 * float(np.linalg.norm(u) * np.linalg.norm(v)):
+            # numerically defective (a Jordan block on the axis: a double integrator): no simple pole to move,
+            # and no PR system has one; the violation is decided on G as it is
+            continue
+        r = np.outer(W.C @ v, u.conj() @ W.B) / den
+        out -= r * (1.0 / (1j * w - z) - 1.0 / d)
+        moved = True
+    return out if moved else G
 
 
 def _strict_violation(an: _Analysis, w_s: float, rho: float, src: str, tol: float, source: str | None = None) -> None:
