@@ -209,7 +209,7 @@ def _chain(seed):
     return ground, phys, (Ti @ A @ T, Ti @ B, C @ T, phys[3])
 
 
-@pytest.mark.parametrize("seed", [9, 12, 13, 15, 17, 43, 55, 79])
+@pytest.mark.parametrize("seed", [9, 12, 13, 15, 17, 30, 34, 43, 55, 79])
 def test_chains_with_a_zero_or_a_pole_at_dc_are_not_refuted_as_transfer_functions(seed):
     """G = s F' (M s^2 + C s + K)^-1 F is PR. Its Hermitian part vanishes at w = 0 (grounded: a zero at DC) or
     G has a pole there (free: a rigid-body mode, whose minimal realization has the pole at +-1e-10 in floats).
@@ -222,6 +222,13 @@ def test_chains_with_a_zero_or_a_pole_at_dc_are_not_refuted_as_transfer_function
         assert c.verify()
     if ground:
         assert certify_pr(sys).verdict.value == "certified"
+    else:
+        # the realization is not PR: the rigid-body position is unobservable (a Jordan block at 0), so no P > 0
+        # exists; a modal working realization used to carry a P_w > 0 whose image T^-T P_w T^-1 is singular
+        assert certify_pr(sys).verdict.value != "certified"
+    for phys_or_dense in (phys, sys):
+        if not ground:
+            assert certify_pr(phys_or_dense).verdict.value != "certified"
     # the second method: Re G(j w) >= 0 on the physical model (exact structure) over the frequencies
     A, B, C, D = phys
     n = A.shape[0]

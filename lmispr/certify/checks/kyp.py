@@ -277,6 +277,20 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
 RIGOROUS_CHECK_MAX_STATES = 200
 
 
+def _given_P_definite(P: np.ndarray) -> bool:
+    """``P > 0`` beyond ``DECISION_FACTOR`` times the rounding floor after the Jacobi scaling, or proved in ball
+    arithmetic (python-flint) when the floor does not decide."""
+    Ps = symmetrize(P)
+    lam, _, floor = _jacobi_min_eig(Ps, np.abs(Ps))
+    if lam > DECISION_FACTOR * floor:
+        return True
+    if not np.isfinite(lam) or lam <= -DECISION_FACTOR * floor:
+        return False
+    from .rigorous import rigorous_positive_definite
+
+    return rigorous_positive_definite(Ps) is True
+
+
 def _rigorous_definiteness(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, P: np.ndarray
                            ) -> bool | None:
     """True when :func:`~lmispr.certify.checks.rigorous.rigorous_kyp_check` proves the strict certificate, False
@@ -779,6 +793,12 @@ def check_certificate(system: StateSpaceData, P: Any, strict: bool, null_dim: in
         info["P_consistency"] = cons
         if not cons <= lim_c:
             fails.append(f"P is not T^-T P_working T^-1 (Jacobi-scaled residual {cons:.3g} > {lim_c:.3g})")
+        elif not strict and not _given_P_definite(np.asarray(P, dtype=float)):
+            # a PR certificate has no margin that could carry it across the similarity (no transfer test): its
+            # P must at least be positive definite for the given data. A rigid-body mode whose position is
+            # unobservable (a Jordan block at 0) has a modal working realization with two simple eigenvalues
+            # near 0 and a P_w > 0 there, but T^-T P_w T^-1 is singular: the realization is not PR
+            fails.append("P is not decidedly positive definite in the given coordinates")
     elif chk_g is None:
         fails.append("no certificate P for the given coordinates")
     if strict and not fails:

@@ -78,8 +78,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["RigorousCheck", "rigorous_kyp_check", "rigorous_verify", "require_flint", "CHOLESKY_MAX_SIZE", "RETRY_PREC",
-           "RIGOROUS_TRANSFER_MAX_STATES"]
+__all__ = ["RigorousCheck", "rigorous_kyp_check", "rigorous_positive_definite", "rigorous_verify", "require_flint",
+           "CHOLESKY_MAX_SIZE", "RETRY_PREC", "RIGOROUS_TRANSFER_MAX_STATES"]
 
 #: When the Gershgorin test is undecided, the whole check is repeated at :data:`RETRY_PREC` bits with
 #: a ball Cholesky factorization of the scaled matrices up to this size (a Python loop, ``O(N^3)`` balls).
@@ -208,6 +208,29 @@ def _positive_definite(flint: Any, M: Any, name: str, details: dict, semi: bool 
         details[name]["ball_cholesky"] = True
         return True, ""
     return None, f"{name}_undecided"
+
+
+def rigorous_positive_definite(P: Any) -> bool | None:
+    """``P > 0`` for the stored floats of ``P`` (its symmetric part), in ball arithmetic.
+
+    True: proved; False: disproved by a vector; None: undecided (or python-flint missing). One ``n x n``
+    eigendecomposition in double precision and a few ball products.
+
+    Examples
+    --------
+    >>> rigorous_positive_definite([[2.0, 1.0], [1.0, 2.0]]), rigorous_positive_definite([[1.0, 1.0], [1.0, 1.0]])
+    (True, False)
+    """
+    try:
+        flint = require_flint()
+    except ImportError:
+        return None
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    if P.shape[0] != P.shape[1] or not np.all(np.isfinite(P)):
+        return None
+    Pa = _arb_mat(flint, P)
+    Ps = (Pa + Pa.transpose()) * flint.arb(0.5)
+    return _positive_definite(flint, Ps, "P", {})[0]
 
 
 def _ball_cholesky(flint: Any, M: Any) -> bool:
