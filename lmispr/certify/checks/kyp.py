@@ -190,7 +190,7 @@ def check_kyp_certificate(A: Any, B: Any, C: Any, D: Any, P: Any, *, strict: boo
         ``exact_max_size``), and python-flint is installed, definiteness is
         decided in ball arithmetic by
         :func:`lmispr.certify.checks.rigorous.rigorous_kyp_check` up to this
-        many states (default :data:`RIGOROUS_CHECK_MAX_STATES`, 0 switches it
+        many states (default ``RIGOROUS_CHECK_MAX_STATES`` = 200, 0 switches it
         off); a proof passes the check with ``margins["rigorous"]`` True.
         Without python-flint the floor decides, as before.
     diagnostics : bool
