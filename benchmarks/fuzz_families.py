@@ -61,31 +61,11 @@ def ph_system(seed: int, decades: tuple[float, float], max_states: int):
 
 
 def chain_system(seed: int):
-    rng = np.random.default_rng(seed)
-    N, m = int(rng.integers(2, 12)), int(rng.integers(1, 3))
-    mass, k = rng.uniform(0.5, 2, N), rng.uniform(0.5, 5, N - 1)
-    c = rng.uniform(0, 0.3, N - 1) * rng.choice([1e-3, 1.0])
-    K, Cd = np.zeros((N, N)), np.zeros((N, N))
-    for i in range(N - 1):
-        for Xm, v in ((K, k[i]), (Cd, c[i])):
-            Xm[i, i] += v
-            Xm[i + 1, i + 1] += v
-            Xm[i, i + 1] -= v
-            Xm[i + 1, i] -= v
-    ground = bool(rng.random() < 0.3)
-    if ground:
-        K[0, 0] += 1.0
-    Mi = np.diag(1 / mass)
-    F = np.zeros((N, m))
-    F[rng.choice(N, m, replace=False), range(m)] = 1.0
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Mi @ K, -Mi @ Cd]])
-    B, C = np.vstack([np.zeros((N, m)), Mi @ F]), np.hstack([np.zeros((m, N)), F.T])
-    coords = str(rng.choice(["physical", "dense"]))
-    if coords == "dense":
-        T = rng.standard_normal((2 * N, 2 * N)) + 2 * np.eye(2 * N)
-        Ti = np.linalg.inv(T)
-        A, B, C = Ti @ A @ T, Ti @ B, C @ T
-    return {"masses": N, "m": m, "ground": ground, "coords": coords}, (A, B, C, np.zeros((m, m)))
+    """:func:`tests.structures.seeded_chain` in the coordinates the seed draws."""
+    from tests.structures import seeded_chain
+
+    info, phys, dense = seeded_chain(seed)
+    return info, (dense if info["coords"] == "dense" else phys)
 
 
 def run(args) -> None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["fe_beam", "beam_matrices", "series_of_passive", "ISSUE_SERIES_NUM", "ISSUE_SERIES_DEN"]
+__all__ = ["fe_beam", "beam_matrices", "series_of_passive", "seeded_chain", "ISSUE_SERIES_NUM", "ISSUE_SERIES_DEN"]
 
 #: The series connection of the issue: ``G = P2 * P1`` with ``P1, P2`` the ``rac_P1``, ``rac_P2`` models.
 ISSUE_SERIES_NUM = [5.0, 8.0, 29.0, 16.5, 5.3, 0.1]
@@ -102,3 +102,39 @@ def series_of_passive(kind: str = "series"):
     P1, P2 = (control.ss(*(np.load(data / f"rac_{k}.npz")[x] for x in "ABCD")) for k in ("P1", "P2"))
     return {"series": lambda: P2 * P1, "series21": lambda: P1 * P2, "parallel": lambda: P1 + P2,
             "feedback": lambda: control.feedback(P1, P2), "series11": lambda: P1 * P1}[kind]()
+
+
+def seeded_chain(seed: int) -> tuple[dict, tuple, tuple]:
+    """A seeded mass-spring-damper chain with velocity output, in physical and in dense coordinates.
+
+    1 to 11 masses, 1 or 2 inputs (force and collocated velocity at distinct masses), grounded (30 %) or free,
+    light or moderate damping. ``G = s F' (M s^2 + C_d s + K)^-1 F`` is PR by construction; a free chain's
+    realization is not (its rigid-body position is unobservable: a Jordan block at 0). Returns ``info``
+    (``masses``, ``m``, ``ground``, ``coords``: the coordinates this seed draws for a benchmark), the physical
+    ``(A, B, C, D)`` and the same moved by a dense similarity ``T = randn + 2 I``.
+    """
+    rng = np.random.default_rng(seed)
+    N, m = int(rng.integers(2, 12)), int(rng.integers(1, 3))
+    mass, k = rng.uniform(0.5, 2, N), rng.uniform(0.5, 5, N - 1)
+    c = rng.uniform(0, 0.3, N - 1) * rng.choice([1e-3, 1.0])
+    K, Cd = np.zeros((N, N)), np.zeros((N, N))
+    for i in range(N - 1):
+        for X, v in ((K, k[i]), (Cd, c[i])):
+            X[i, i] += v
+            X[i + 1, i + 1] += v
+            X[i, i + 1] -= v
+            X[i + 1, i] -= v
+    ground = bool(rng.random() < 0.3)
+    if ground:
+        K[0, 0] += 1.0
+    Mi = np.diag(1 / mass)
+    F = np.zeros((N, m))
+    F[rng.choice(N, m, replace=False), range(m)] = 1.0
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Mi @ K, -Mi @ Cd]])
+    B, C = np.vstack([np.zeros((N, m)), Mi @ F]), np.hstack([np.zeros((m, N)), F.T])
+    phys = (A, B, C, np.zeros((m, m)))
+    coords = str(rng.choice(["physical", "dense"]))
+    T = rng.standard_normal((2 * N, 2 * N)) + 2 * np.eye(2 * N)
+    Ti = np.linalg.inv(T)
+    dense = (Ti @ A @ T, Ti @ B, C @ T, phys[3])
+    return {"masses": N, "m": m, "ground": ground, "coords": coords}, phys, dense

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from lmispr.certify import certify_pr, certify_spr
-from tests.structures import ISSUE_SERIES_DEN, ISSUE_SERIES_NUM, fe_beam, series_of_passive
+from tests.structures import ISSUE_SERIES_DEN, ISSUE_SERIES_NUM, fe_beam, seeded_chain, series_of_passive
 from tests.test_real_systems import plain_kyp_check
 
 
@@ -181,41 +181,14 @@ def test_hidden_mode_named_and_minimal_verdict():
         certify_spr(sys, minimal="yes")
 
 
-def _chain(seed):
-    """A mass-spring-damper chain, velocity output at 1 or 2 masses, grounded or free, moved by a dense T."""
-    rng = np.random.default_rng(seed)
-    N, m_in = int(rng.integers(2, 12)), int(rng.integers(1, 3))
-    mass, k = rng.uniform(0.5, 2, N), rng.uniform(0.5, 5, N - 1)
-    c = rng.uniform(0, 0.3, N - 1) * rng.choice([1e-3, 1.0])
-    K, Cd = np.zeros((N, N)), np.zeros((N, N))
-    for i in range(N - 1):
-        for X, v in ((K, k[i]), (Cd, c[i])):
-            X[i, i] += v
-            X[i + 1, i + 1] += v
-            X[i, i + 1] -= v
-            X[i + 1, i] -= v
-    ground = bool(rng.random() < 0.3)
-    if ground:
-        K[0, 0] += 1.0
-    Mi = np.diag(1 / mass)
-    F = np.zeros((N, m_in))
-    F[rng.choice(N, m_in, replace=False), range(m_in)] = 1.0
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Mi @ K, -Mi @ Cd]])
-    B, C = np.vstack([np.zeros((N, m_in)), Mi @ F]), np.hstack([np.zeros((m_in, N)), F.T])
-    phys = (A, B, C, np.zeros((m_in, m_in)))
-    rng.choice(["physical", "dense"])
-    T = rng.standard_normal((2 * N, 2 * N)) + 2 * np.eye(2 * N)
-    Ti = np.linalg.inv(T)
-    return ground, phys, (Ti @ A @ T, Ti @ B, C @ T, phys[3])
-
-
 @pytest.mark.parametrize("seed", [9, 12, 13, 15, 17, 30, 34, 43, 55, 79])
 def test_chains_with_a_zero_or_a_pole_at_dc_are_not_refuted_as_transfer_functions(seed):
     """G = s F' (M s^2 + C s + K)^-1 F is PR. Its Hermitian part vanishes at w = 0 (grounded: a zero at DC) or
     G has a pole there (free: a rigid-body mode, whose minimal realization has the pole at +-1e-10 in floats).
     With minimal=True these were REFUTED (hermitian_part_negative) by the rounding near w = 0: -1.1e-13 at
     w = 4.5e-9, or -7.5 at w = 4e-6 next to the rigid pole at +4.2e-10."""
-    ground, phys, sys = _chain(seed)
+    info, phys, sys = seeded_chain(seed)
+    ground = info["ground"]
     c = certify_pr(sys, minimal=True)
     assert c.verdict.value != "refuted", (c.reason, c.evidence)
     if c.verdict.value == "certified":

@@ -408,11 +408,11 @@ def _snap_marginal_poles(an: _Analysis, G: np.ndarray, w: float) -> np.ndarray |
     except (np.linalg.LinAlgError, ValueError):
         return None
     out = np.array(G, dtype=complex)
-    used: set[int] = set()
+    free = np.ones(ev.size, dtype=bool)            # each eigenvalue of W.A matched once
     moved = False
     for i in marg:
-        k = int(np.argmin(np.abs(ev - lam[i]) + np.array([np.inf if j in used else 0.0 for j in range(ev.size)])))
-        used.add(k)
+        k = int(np.argmin(np.where(free, np.abs(ev - lam[i]), np.inf)))
+        free[k] = False
         z = ev[k]
         d = 1j * w - 1j * z.imag
         if abs(d) <= 1e3 * max(abs(z.real), thr, 1e-300):
