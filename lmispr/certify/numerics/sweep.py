@@ -381,15 +381,16 @@ def _beyond_pr_tolerance(an: _Analysis, w_s: float) -> bool:
 
 
 def _hermitian_min(G: np.ndarray) -> float:
-    H = G + G.conj().T
-    return float(np.linalg.eigvalsh(0.5 * (H + H.conj().T))[0])
+    """``lambda_min(G + G^H)``."""
+    return float(np.linalg.eigvalsh(G + G.conj().T)[0])
 
 
 def _snap_marginal_poles(an: _Analysis, G: np.ndarray, w: float) -> np.ndarray | None:
     """``G(j w)`` with every marginal pole moved onto the imaginary axis; None at such a pole.
 
-    A marginal eigenvalue (``|Re lambda| <= hurwitz_tol rho(A)``) is on the axis by the tolerance convention, but its rounded real part ``a`` still adds
-    ``Re r / (j w - lambda) ~ -r a / (w - Im lambda)^2`` to the Hermitian part near it: for a rigid-body mode
+    A marginal eigenvalue (``|Re lambda| <= hurwitz_tol rho(A)``) is on the axis by the tolerance convention,
+    but its rounded real part ``a`` still adds ``Re r / (j w - lambda) ~ -r a / (w - Im lambda)^2`` to the
+    Hermitian part near it: for a rigid-body mode
     whose minimal realization has its pole at ``+4e-10``, ``-0.67`` at ``w = 1e-6``. A non-strict violation
     must survive the term's removal: ``r_k = (C v_k)(w_k^H B) / (w_k^H v_k)`` from the eigenvectors of the
     working realization, and ``G - sum_k r_k (1 / (j w - lambda_k) - 1 / (j w - j Im lambda_k))``; ``G``
